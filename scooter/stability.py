@@ -244,16 +244,30 @@ class ReducedEquations:
         self._q_last = None
 
     def coordinates(self, q_ind, q_start=None, tol=1e-14, max_iter=30):
-        """Full ``q`` with the dependent part solved from ``C(q) = 0`` (Newton, complex-safe)."""
+        """Full ``q`` with the dependent part solved from ``C(q) = 0`` (Newton, complex-safe).
+
+        Under the complex step ``q_ind = q_i0 + i h e_k`` the imaginary part of
+        the solution is ``h dq/dq_k``: the dependent coordinates (the contact
+        angles included) follow the independent ones to first order. The real
+        and the imaginary parts of ``C`` are therefore tested separately, the
+        imaginary one relative to the size ``h`` of the imaginary part of ``q``:
+        ``|C|`` alone is dominated by the real part and would accept a start
+        that is converged in the real part while ``Im q_d`` is still zero.
+        """
         q = np.array(q_start if q_start is not None else self._q_last, dtype=complex)
         q[self.i_ind] = q_ind
+        h = np.abs(q.imag).max()
+
+        def converged(C):
+            return np.abs(C.real).max() < tol and np.abs(C.imag).max() <= tol * h
+
         for _ in range(max_iter):
             C, Cq = self.fun.constraint_values(q, self.p, self.u_in)
-            if np.abs(C).max() < tol:
+            if converged(C):
                 return q
             q[self.i_dep] -= np.linalg.solve(Cq[:, self.i_dep], C)
         C, _ = self.fun.constraint_values(q, self.p, self.u_in)
-        if np.abs(C).max() > 1e-10:
+        if np.abs(C.real).max() > 1e-10 or np.abs(C.imag).max() > 1e-10 * max(h, 1e-300):
             raise RuntimeError(f"the position problem did not converge (|C| = {np.abs(C).max():.2e})")
         return q
 
