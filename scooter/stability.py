@@ -54,7 +54,8 @@ from scipy.optimize import brentq, root
 __all__ = ["ComplexFunctions", "SteadyRunning", "Linearisation", "StabilityResult",
            "STEADY_RUNNING", "MODEL_NAMES", "get_model", "linearise", "eigenvalues_vs_speed",
            "benchmark_coefficients", "name_lateral", "name_in_plane", "critical_speeds", "track",
-           "parse_speeds", "perturbation_run", "PerturbationRun", "plot_eigenvalues", "plot_root_locus", "add_arguments", "run"]
+           "parse_speeds", "perturbation_run", "PerturbationRun", "matrix_pencil", "settling_fit",
+           "SettlingFit", "plot_eigenvalues", "plot_root_locus", "add_arguments", "run"]
 
 H_STEP = 1e-30           # complex step
 _FUNCTIONS: dict = {}    # model key -> ComplexFunctions
@@ -384,38 +385,57 @@ def _is_complex(lam, scale):
     return abs(lam.imag) > 1e-9 * max(1.0, scale)
 
 
-def name_lateral(eigenvalues):
-    """Names of the four lateral eigenvalues, as for the bicycle (book section 9.2).
+STEER_DOMINANCE = 2.0   # |delta / phi| above which a real lateral root can be castering
 
-    * a complex pair is the **weave**; of the two real ones the more negative is
-      **castering** (the front frame aligning with the direction of travel) and
-      the other **capsize** (the slow fall or recovery of the lean);
-    * all real (at low speed): the two largest are the weave (they merge into
-      the weave pair as the speed rises), the next capsize, the smallest castering;
-    * two complex pairs: the one with the larger real part is the weave, the other
-      castering (an oscillatory castering mode).
 
-    Returns the eigenvalues reordered ``weave, weave, capsize, castering`` (a pair
-    with the positive imaginary part first) and their names.
+def name_lateral(eigenvalues, steer_lean):
+    """Names of the four lateral roots from their eigenvectors (book section 9.2).
+
+    ``steer_lean`` holds, for each eigenvalue, the ratio ``|delta / phi|`` of
+    the steer and roll amplitudes (rad per rad) of its eigenvector. The names
+    describe the motion at this speed alone, with no reference to other speeds:
+
+    * an oscillatory (complex) pair is a **weave**: lean and steer swing together;
+    * the real root whose eigenvector is the most steer-dominated is **castering**
+      (the front frame turning towards or away from the direction of travel), if
+      its steer exceeds :data:`STEER_DOMINANCE` times its lean; both roots of a
+      ``+-s`` pair (at standstill) when they tie;
+    * every other real root is **capsize**: a lean-dominated, non-oscillatory
+      fall (positive root) or recovery (negative root).
+
+    Returns the eigenvalues reordered (complex pairs first by decreasing real
+    part, the positive imaginary part first; then the real roots by decreasing
+    value) and their names.
+
+    >>> name_lateral([-14.0, -0.3, -0.7 + 4j, -0.7 - 4j], [400, 0.4, 1.3, 1.3])[1]
+    ('weave', 'weave', 'capsize', 'castering')
     """
     lam = np.asarray(eigenvalues, dtype=complex)
-    if lam.size != 4:
-        raise ValueError(f"the lateral motion has 4 eigenvalues, got {lam.size}")
+    rho = np.asarray(steer_lean, dtype=float)
+    if lam.size != 4 or rho.shape != lam.shape:
+        raise ValueError(f"the lateral motion has 4 eigenvalues and 4 steer/lean ratios, got "
+                         f"{lam.size} and {rho.size}")
     scale = np.abs(lam).max()
     cplx = np.array([_is_complex(z, scale) for z in lam])
-    if cplx.sum() == 2:
-        pair = lam[cplx]
-        real = np.sort(lam[~cplx].real)
-        pair = pair[np.argsort(-pair.imag)]
-        return (np.array([pair[0], pair[1], real[1], real[0]]),
-                ("weave", "weave", "capsize", "castering"))
-    if cplx.sum() == 4:
-        up = lam[lam.imag > 0]
-        up = up[np.argsort(-up.real)]
-        ordered = np.array([up[0], up[0].conjugate(), up[1], up[1].conjugate()])
-        return ordered, ("weave", "weave", "castering", "castering")
-    real = np.sort(lam.real)[::-1]
-    return real.astype(complex), ("weave", "weave", "capsize", "castering")
+    up = np.flatnonzero(cplx & (lam.imag > 0))
+    up = up[np.argsort(-lam[up].real, kind="stable")]
+    order = []
+    for k in up:
+        partner = np.flatnonzero(cplx & (lam.imag < 0))
+        partner = partner[np.argmin(np.abs(lam[partner] - lam[k].conjugate()))]
+        order += [int(k), int(partner)]
+    real = np.flatnonzero(~cplx)
+    real = real[np.argsort(-lam[real].real, kind="stable")]
+    order += [int(k) for k in real]
+    names = ["weave"] * (len(order) - len(real))
+    if len(real):
+        top = rho[real].max()
+        names += ["castering" if rho[k] >= STEER_DOMINANCE and rho[k] >= (1 - 1e-6) * top
+                  else "capsize" for k in real]
+    ordered = lam[order]
+    n_pairs = len(order) - len(real)
+    ordered[n_pairs:] = ordered[n_pairs:].real
+    return ordered, tuple(names)
 
 
 def name_in_plane(eigenvalues, eigenvectors_heave_pitch, length):
@@ -508,7 +528,7 @@ def _modes(A, kept, coords, spec, red, x0):
         V = np.zeros((len(kept), len(lam)), dtype=complex)
         V[rows] = vec
         if namer == "lateral":
-            ordered, names = name_lateral(lam)
+            ordered, names = name_lateral(lam, np.abs(vec[1]) / (np.abs(vec[0]) + 1e-300))
         else:
             # heave and pitch of the base body in each mode: dq_full/dq_i times the mode shape.
             cols = [red.state_names.index(c) for c in group]
@@ -551,11 +571,15 @@ def benchmark_coefficients(params=None, speed=5.0):
 class StabilityResult:
     """Eigenvalues of steady straight running versus speed (book section 9.3).
 
-    ``speeds`` (N, m/s), ``eigenvalues`` (N, k, complex, 1/s) in the columns
-    ``modes`` (k names; each column follows one eigenvalue continuously from
-    standstill, so a name says where the eigenvalue came from); ``critical``
-    the speeds where an eigenvalue of a mode crosses the imaginary axis, by
-    mode; ``stable`` the self-stable speed intervals inside the range.
+    ``speeds`` (N, m/s), ``eigenvalues`` (N, k, complex, 1/s) in columns that
+    each follow one eigenvalue continuously; ``names`` (N, k) the name of each
+    root at each speed, from its eigenvector at that speed alone (see
+    :func:`name_lateral`, :func:`name_in_plane`): a column changes name where
+    its root changes nature (a weave pair splitting into two real roots);
+    ``modes`` (k) the names of the columns at standstill, which only say where
+    a column came from; ``critical`` the speeds where a root crosses the
+    imaginary axis, by its name there; ``stable`` the self-stable speed
+    intervals inside the range.
     """
 
     model: str
@@ -563,25 +587,43 @@ class StabilityResult:
     eigenvalues: np.ndarray
     modes: tuple
     parameters: dict
+    names: np.ndarray = None
     critical: dict = field(default_factory=dict)
     stable: list = field(default_factory=list)
     wall_time_s: float = 0.0
 
+    def __post_init__(self):
+        if self.names is None:
+            self.names = np.tile(np.array(self.modes), (len(self.speeds), 1))
+
     def mode(self, name):
-        """``(N, j)`` eigenvalues of the columns named ``name``."""
+        """``(N, j)`` eigenvalues of the columns named ``name`` at standstill."""
         return self.eigenvalues[:, [i for i, m in enumerate(self.modes) if m == name]]
+
+    def named(self, name):
+        """``(N, k)`` eigenvalues with ``nan`` where the root is not named ``name``."""
+        return np.where(self.names == name, self.eigenvalues, np.nan)
 
     @property
     def meta(self):
         return {"model": self.model, "parameters": self.parameters, "critical_speeds": self.critical,
-                "stable_ranges": self.stable, "modes": list(self.modes),
+                "stable_ranges": self.stable, "columns": list(self.modes),
                 "wall_time_s": self.wall_time_s}
 
     def save_npz(self, path):
-        """Write ``speeds, eigenvalues, modes, mode_names, meta`` (JSON) to ``path``."""
-        np.savez_compressed(path, speeds=self.speeds, eigenvalues=self.eigenvalues,
-                            modes=np.array(self.modes),
-                            meta=json.dumps(self.meta))
+        """Write ``speeds`` (N), ``eigenvalues`` (N, k), ``modes`` (N, k names), ``columns``
+        (k names at standstill) and ``meta`` (JSON) to ``path``, via a temporary file."""
+        import os
+        path = str(path)
+        tmp = f"{path[:-4]}.tmp{os.getpid()}.npz"
+        try:
+            np.savez_compressed(tmp, speeds=self.speeds, eigenvalues=self.eigenvalues,
+                                modes=np.asarray(self.names, dtype=str),
+                                columns=np.array(self.modes), meta=json.dumps(self.meta))
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
 
     def summary(self):
         """A few lines of text: critical speeds and stable ranges."""
@@ -641,13 +683,17 @@ def _matched(lin, reference, groups):
     return out
 
 
-def critical_speeds(model, speeds, eigenvalues, modes, params=None, eqs=None, xtol=1e-13):
+def critical_speeds(model, speeds, eigenvalues, modes, params=None, eqs=None, xtol=1e-13,
+                    names=None):
     """Refine the speeds where an eigenvalue's real part changes sign (Brent's method).
 
     ``eigenvalues`` (N, k) are tracked (see :func:`track`), ``modes`` their
-    column names. Returns ``(critical, stable)``: a dict mode -> sorted list of
-    speeds (m/s) where a column of that mode crosses the imaginary axis, and the
-    list of ``(v_low, v_high)`` intervals where every real part is negative.
+    column names (they decide the groups), ``names`` (N, k) the names of the
+    roots at each speed (default: ``modes`` at every speed). Returns
+    ``(critical, stable)``: a dict name -> sorted list of speeds (m/s) where a
+    root of that name crosses the imaginary axis (named at the nearer end of
+    the bracketing interval), and the list of ``(v_low, v_high)`` intervals
+    where every real part is negative.
     """
     eqs = eqs or _equations(model, params, False)
     groups = _groups(modes)
@@ -667,9 +713,13 @@ def critical_speeds(model, speeds, eigenvalues, modes, params=None, eqs=None, xt
                                         rtol=8.9e-16)))
         return out
 
-    critical = {name: [] for name in dict.fromkeys(modes)}
-    for j, name in enumerate(modes):
+    if names is None:
+        names = np.tile(np.array(modes), (len(speeds), 1))
+    critical = {name: [] for name in dict.fromkeys(list(modes) + list(names.T.ravel()))}
+    for j in range(len(modes)):
         for v in crossings(eigenvalues[:, j].real, lambda v, k, j=j: lam_at(v, k)[j].real):
+            k = int(np.argmin(np.abs(speeds - v)))
+            name = str(names[k, j])
             if not any(abs(v - u) < 1e-9 for u in critical[name]):
                 critical[name].append(v)
     for name in critical:
@@ -716,26 +766,141 @@ def eigenvalues_vs_speed(model="scooter", speeds=None, params=None, *, refine=Tr
             print(f"[stability {model}] {k + 1}/{len(path)} speeds, "
                   f"{time.perf_counter() - start:.1f} s", file=sys.stderr, flush=True)
     modes = results[0].modes
-    lam, _perm = track(np.array([r.eigenvalues for r in results]), path, _groups(modes))
-    lam = lam[len(lead):]
+    lam, perm = track(np.array([r.eigenvalues for r in results]), path, _groups(modes))
+    names = np.array([np.array(r.modes)[pk] for r, pk in zip(results, perm)])
+    lam, names = lam[len(lead):], names[len(lead):]
     critical, stable = ({}, [])
     if refine and len(speeds) > 1:
-        critical, stable = critical_speeds(model, speeds, lam, modes, params, eqs)
+        critical, stable = critical_speeds(model, speeds, lam, modes, params, eqs, names=names)
     values = eqs[1]
     return StabilityResult(model=model, speeds=speeds, eigenvalues=lam, modes=modes,
                            parameters={k: float(v) for k, v in values.items()},
-                           critical=critical, stable=stable,
+                           names=names, critical=critical, stable=stable,
                            wall_time_s=time.perf_counter() - start)
 
 
 # -- cross-check with the nonlinear equations ------------------------------------------
+def matrix_pencil(signals, dt, order, pencil=None):
+    """Fit ``y_j(t_k) = sum_i a_ji exp(s_i t_k)`` to uniformly sampled signals (book section 9.4).
+
+    The matrix pencil method (Hua and Sarkar 1990): the Hankel matrices of the
+    signals (each scaled to unit RMS, stacked), truncated to ``order`` singular
+    vectors ``V``; the ``z_i = exp(s_i dt)`` are the eigenvalues of
+    ``pinv(V[:-1]) V[1:]``, the amplitudes then follow by least squares. For a
+    noise-free sum of ``order`` exponentials the fit is exact.
+
+    Parameters
+    ----------
+    signals : array (m, N) or (N,)
+        Samples at ``t_k = k dt``.
+    dt : float
+        Sampling interval (s).
+    order : int
+        Number of exponentials.
+    pencil : int, optional
+        Pencil parameter ``L`` (default ``N // 2``).
+
+    Returns
+    -------
+    s : array (order,), complex
+        The exponents (1/s), sorted by decreasing imaginary part.
+    amplitudes : array (m, order), complex
+        ``a_ji`` at ``t = 0`` of the samples, in the signals' own units.
+
+    >>> t = np.arange(200) * 0.01
+    >>> y = np.exp(-2 * t) * np.cos(30 * t)
+    >>> s, _ = matrix_pencil(y, 0.01, 2)
+    >>> np.round(s, 9)
+    array([-2.+30.j, -2.-30.j])
+    """
+    Y = np.atleast_2d(np.asarray(signals, dtype=float))
+    m, N = Y.shape
+    L = int(pencil or N // 2)
+    if not 1 <= order <= min(L, N - L):
+        raise ValueError(f"order must be between 1 and {min(L, N - L)} for {N} samples, "
+                         f"got {order}")
+    rms = np.sqrt(np.mean(Y**2, axis=1, keepdims=True)) + 1e-300
+    H = np.vstack([np.lib.stride_tricks.sliding_window_view(y, L + 1) for y in Y / rms])
+    _, _, Vh = np.linalg.svd(H, full_matrices=False)
+    V = Vh[:order].conj().T
+    z = np.linalg.eigvals(np.linalg.pinv(V[:-1]) @ V[1:])
+    s = np.log(z.astype(complex)) / dt
+    s = s[np.argsort(-s.imag, kind="stable")]
+    Z = np.exp(np.outer(np.arange(N) * dt, s))
+    amp = np.linalg.lstsq(Z, Y.T.astype(complex), rcond=None)[0].T
+    return s, amp
+
+
+@dataclass
+class SettlingFit:
+    """The in-plane roots fitted to the nonlinear settling transient (book section 9.4).
+
+    ``t`` (s) and ``signals`` (4, N: ``theta62, s43, z2, theta2`` minus their
+    final values, rad or m) of the constant-speed run from its unloaded start;
+    ``fitted`` the four exponents of :func:`matrix_pencil` over ``window`` (s),
+    ``predicted`` the bounce and pitch eigenvalues of :func:`linearise` matched
+    to them, both (4,) complex (1/s).
+    """
+
+    speed: float
+    t: np.ndarray
+    signals: np.ndarray
+    window: tuple
+    fitted: np.ndarray
+    predicted: np.ndarray
+    per_signal: np.ndarray
+
+    @property
+    def relative_error(self):
+        """``|fitted - predicted| / |predicted|`` for each of the four roots."""
+        return np.abs(self.fitted - self.predicted) / np.abs(self.predicted)
+
+
+SETTLING_SIGNALS = ("theta62", "s43", "z2", "theta2")
+
+
+def settling_fit(speed=5.0, params=None, *, backend="numba", t_end=4.0, window=(0.6, 3.0),
+                 rtol=1e-11, atol=1e-12, dt_out=0.005):
+    """Fit the in-plane roots to the free settling of the nonlinear constant-speed run.
+
+    The ``constant-speed`` scenario starts unloaded (the suspensions at their
+    free length, book section 8.1) and settles to static equilibrium in a free,
+    damped oscillation of bounce and pitch. ``theta62, s43, z2, theta2`` minus
+    their values at ``t_end`` are fitted over ``window`` by :func:`matrix_pencil`
+    (four exponents, all signals together, and each signal alone into
+    ``per_signal`` (4, 4)). Returns a :class:`SettlingFit`.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    from .model import COORDINATES
+    from .simulate import simulate
+    res = simulate("constant-speed", backend=backend, params=params, speed=speed, t_end=t_end,
+                   rtol=rtol, atol=atol, dt_out=dt_out, progress=False)
+    if res.fell_at is not None:
+        raise RuntimeError(f"the constant-speed run fell at {res.fell_at:.3f} s: {res.fall_reason}")
+    idx = [COORDINATES.index(c) for c in SETTLING_SIGNALS]
+    y = res.q[:, idx].T - res.q[-1, idx][:, None]
+    sel = (res.t >= window[0] - 1e-12) & (res.t <= window[1] + 1e-12)
+    fitted, _ = matrix_pencil(y[:, sel], dt_out, 4)
+    per = np.array([matrix_pencil(row[sel], dt_out, 4)[0] for row in y])
+    lin = linearise("scooter", float(speed), params, progress=False)
+    inp = np.array([z for z, n in zip(lin.eigenvalues, lin.modes) if n in ("bounce", "pitch")])
+    rows, cols = linear_sum_assignment(np.abs(fitted[:, None] - inp[None, :]))
+    predicted = inp[cols[np.argsort(rows)]]
+    return SettlingFit(speed=float(speed), t=res.t, signals=y, window=tuple(window),
+                       fitted=fitted, predicted=predicted, per_signal=per)
+
+
 @dataclass
 class PerturbationRun:
     """A nonlinear run from steady running with a small lateral perturbation (book section 9.4).
 
-    ``t`` (s) and ``roll`` (rad) histories, ``rate`` the fitted growth rate
-    ``d ln|roll| / dt`` over ``t >= t_fit`` (1/s), ``predicted`` the real part of
-    the leading eigenvalue (1/s) and ``relative_error = |rate - predicted| / |predicted|``.
+    ``t`` (s), ``roll`` and ``steer`` (rad) histories; ``rate`` the fitted growth
+    rate (1/s) over ``t >= t_fit``: the real part of the fitted exponent when
+    the run starts along a mode (:func:`matrix_pencil` on roll and steer), else
+    the slope of ``ln|roll|``; ``fitted`` that exponent (complex, 1/s; its
+    imaginary part the frequency in rad/s); ``predicted`` the eigenvalue
+    (complex, 1/s) and ``relative_error = |rate - Re predicted| / |Re predicted|``.
     """
 
     model: str
@@ -743,25 +908,40 @@ class PerturbationRun:
     t: np.ndarray
     roll: np.ndarray
     rate: float
-    predicted: float
+    predicted: complex
     t_fit: float
     n_rhs: int
+    steer: np.ndarray = None
+    fitted: complex = complex("nan")
+    mode: str = ""
 
     @property
     def relative_error(self):
-        return abs(self.rate - self.predicted) / abs(self.predicted)
+        return abs(self.rate - self.predicted.real) / abs(self.predicted.real)
+
+    @property
+    def frequency_error(self):
+        """``|Im fitted - Im predicted| / |Im predicted|`` (nan for a real root)."""
+        if self.predicted.imag == 0:
+            return float("nan")
+        return abs(abs(self.fitted.imag) - abs(self.predicted.imag)) / abs(self.predicted.imag)
 
 
 def perturbation_run(model="scooter", speed=5.0, params=None, *, roll=1e-6, along_mode=None,
-                     t_end=3.0, t_fit=1.5, alpha=50.0, beta=50.0, rtol=1e-10, atol=1e-13):
+                     t_end=3.0, t_fit=1.5, alpha=50.0, beta=50.0, rtol=1e-10, atol=1e-13,
+                     backend="lambdify", dt_out=0.01):
     """Integrate the full nonlinear equations from a perturbed steady state and fit the growth.
 
     The reference is that of :func:`linearise`. The perturbation is a roll of
-    ``roll`` rad (``along_mode=None``), or ``roll`` times the real eigenvector of
-    the named real mode (e.g. ``"capsize"``), scaled to that roll; the dependent
-    coordinates and speeds are then solved from the constraints, so the run starts
-    on the constraint manifold. Integrated with the ``lambdify`` backend (Baumgarte
-    ``alpha, beta``) and ``scipy.integrate.solve_ivp`` (DOP853).
+    ``roll`` rad (``along_mode=None``), or the eigenvector of one lateral root:
+    ``along_mode`` its index in ``Linearisation.eigenvalues`` or its name (the
+    first root of that name), scaled to a roll of ``roll`` (for a complex root
+    the real part of the eigenvector, so that the run follows the pair). The
+    dependent coordinates and speeds are then solved from the constraints, so
+    the run starts on the constraint manifold. Integrated with ``backend``
+    (Baumgarte ``alpha, beta``) and ``scipy.integrate.solve_ivp`` (DOP853). A
+    run along a mode is fitted by :func:`matrix_pencil` with one exponent for a
+    real root, two for a pair, over ``t_fit <= t <= t_end``.
     """
     from scipy.integrate import solve_ivp
 
@@ -771,23 +951,30 @@ def perturbation_run(model="scooter", speed=5.0, params=None, *, roll=1e-6, alon
     lin = linearise(model, speed, params, _equations_cache=eqs)
     x0 = red.reference(float(speed))
     dx = np.zeros_like(x0)
-    roll_name = spec.groups[0][1][0]
+    roll_name, steer_name = spec.groups[0][1][:2]
+    name = ""
     if along_mode is None:
         dx[red.state_names.index(roll_name)] = roll
-        predicted = float(lin.eigenvalues.real.max())
+        predicted = complex(lin.eigenvalues[np.argmax(lin.eigenvalues.real)])
     else:
-        j = lin.modes.index(along_mode)
+        if isinstance(along_mode, str):
+            if along_mode not in lin.modes:
+                raise ValueError(f"no root named {along_mode!r} at {speed} m/s; the roots are "
+                                 f"{', '.join(lin.modes)}")
+            j = lin.modes.index(along_mode)
+        else:
+            j = int(along_mode)
+        if lin.modes[j] in ("bounce", "pitch"):
+            raise ValueError(f"root {j} is the in-plane {lin.modes[j]}; see settling_fit")
         lam, vec = lin.eigenvalues[j], lin.eigenvectors[:, j]
-        if abs(lam.imag) > 0:
-            raise ValueError(f"mode {along_mode} is oscillatory at {speed} m/s; choose a real mode")
         vec = (vec / vec[lin.state_names.index(roll_name)]).real * roll
-        for name, value in zip(lin.state_names, vec):
-            dx[red.state_names.index(name)] = value
-        predicted = float(lam.real)
+        for state, value in zip(lin.state_names, vec):
+            dx[red.state_names.index(state)] = value
+        predicted, name = complex(lam), lin.modes[j]
     x = x0 + dx
     q = red.coordinates(x[:red.n_q]).real
     qd = red.speeds(q.astype(complex), x[red.n_q:]).real
-    be = get_backend("lambdify", mdl, progress=False)
+    be = get_backend(backend, mdl, progress=False)
     p, u = red.p, red.u_in
     count = [0]
 
@@ -795,16 +982,24 @@ def perturbation_run(model="scooter", speed=5.0, params=None, *, roll=1e-6, alon
         count[0] += 1
         return be.rhs(t, y, p, u, alpha, beta)
 
-    t_eval = np.linspace(0.0, t_end, int(round(t_end / 0.01)) + 1)
+    t_eval = np.linspace(0.0, t_end, int(round(t_end / dt_out)) + 1)
     sol = solve_ivp(fun, (0.0, t_end), np.concatenate([q, qd]), method="DOP853", rtol=rtol,
                     atol=atol, t_eval=t_eval)
     if not sol.success:
         raise RuntimeError(f"the perturbation run failed: {sol.message}")
-    phi = sol.y[red.idx[roll_name]]
-    sel = sol.t >= t_fit
-    rate = float(np.polyfit(sol.t[sel], np.log(np.abs(phi[sel])), 1)[0])
+    phi, delta = sol.y[red.idx[roll_name]], sol.y[red.idx[steer_name]]
+    sel = sol.t >= t_fit - 1e-12
+    fitted = complex("nan")
+    if along_mode is None:
+        rate = float(np.polyfit(sol.t[sel], np.log(np.abs(phi[sel])), 1)[0])
+    else:
+        order = 2 if predicted.imag != 0 else 1
+        s, _ = matrix_pencil(np.vstack([phi[sel], delta[sel]]), dt_out, order)
+        fitted = complex(s[0])
+        rate = float(fitted.real)
     return PerturbationRun(model=model, speed=float(speed), t=sol.t, roll=phi, rate=rate,
-                           predicted=predicted, t_fit=t_fit, n_rhs=count[0])
+                           predicted=predicted, t_fit=t_fit, n_rhs=count[0], steer=delta,
+                           fitted=fitted, mode=name)
 
 
 # -- plots -------------------------------------------------------------------------------
