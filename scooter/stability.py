@@ -385,6 +385,7 @@ def _is_complex(lam, scale):
     return abs(lam.imag) > 1e-9 * max(1.0, scale)
 
 
+LATERAL_COLUMNS = ("weave", "weave", "capsize", "castering")
 STEER_DOMINANCE = 2.0   # |delta / phi| above which a real lateral root can be castering
 
 
@@ -576,8 +577,9 @@ class StabilityResult:
     root at each speed, from its eigenvector at that speed alone (see
     :func:`name_lateral`, :func:`name_in_plane`): a column changes name where
     its root changes nature (a weave pair splitting into two real roots);
-    ``modes`` (k) the names of the columns at standstill, which only say where
-    a column came from; ``critical`` the speeds where a root crosses the
+    ``modes`` (k) labels of the columns, the benchmark's names at standstill
+    (the two largest lateral roots there merge into the weave as the speed
+    rises), which only say where a column came from; ``critical`` the speeds where a root crosses the
     imaginary axis, by its name there; ``stable`` the self-stable speed
     intervals inside the range.
     """
@@ -765,7 +767,10 @@ def eigenvalues_vs_speed(model="scooter", speeds=None, params=None, *, refine=Tr
         if progress and (k + 1) % max(1, len(path) // 10) == 0:
             print(f"[stability {model}] {k + 1}/{len(path)} speeds, "
                   f"{time.perf_counter() - start:.1f} s", file=sys.stderr, flush=True)
-    modes = results[0].modes
+    # column labels: the benchmark's convention at standstill (the two largest lateral
+    # roots merge into the weave as the speed rises, then capsize and castering)
+    modes = tuple(LATERAL_COLUMNS[i] if m in LATERAL_COLUMNS else m
+                  for i, m in enumerate(results[0].modes))
     lam, perm = track(np.array([r.eigenvalues for r in results]), path, _groups(modes))
     names = np.array([np.array(r.modes)[pk] for r, pk in zip(results, perm)])
     lam, names = lam[len(lead):], names[len(lead):]
