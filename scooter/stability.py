@@ -987,9 +987,10 @@ def perturbation_run(model="scooter", speed=5.0, params=None, *, roll=1e-6, alon
         count[0] += 1
         return be.rhs(t, y, p, u, alpha, beta)
 
-    t_eval = np.linspace(0.0, t_end, int(round(t_end / dt_out)) + 1)
-    sol = solve_ivp(fun, (0.0, t_end), np.concatenate([q, qd]), method="DOP853", rtol=rtol,
-                    atol=atol, t_eval=t_eval)
+    n_out = int(math.floor(t_end / dt_out + 1e-9))
+    t_eval = dt_out * np.arange(n_out + 1)          # uniform: the pencil needs equal steps
+    sol = solve_ivp(fun, (0.0, t_eval[-1]), np.concatenate([q, qd]), method="DOP853",
+                    rtol=rtol, atol=atol, t_eval=t_eval)
     if not sol.success:
         raise RuntimeError(f"the perturbation run failed: {sol.message}")
     phi, delta = sol.y[red.idx[roll_name]], sol.y[red.idx[steer_name]]
@@ -1011,24 +1012,48 @@ def perturbation_run(model="scooter", speed=5.0, params=None, *, roll=1e-6, alon
 _COLOURS = {"weave": "C0", "capsize": "C1", "castering": "C2", "bounce": "C3", "pitch": "C4"}
 
 
+_MARKERS = {"weave": "o", "capsize": "s", "castering": "^", "bounce": "D", "pitch": "v"}
+
+
+def _name_runs(names):
+    """``(name, mask)`` for each name of a column, the masks widened by one sample
+    so that consecutive runs of different names meet."""
+    out = []
+    for name in dict.fromkeys(names):
+        mask = names == name
+        wide = mask.copy()
+        wide[1:] |= mask[:-1]
+        out.append((str(name), wide))
+    return out
+
+
 def plot_eigenvalues(result, ax=None, imag=True, ylim=None):
-    """Real (solid) and imaginary (dotted) parts of the eigenvalues versus speed."""
+    """Real (solid) and imaginary (dotted) parts of the eigenvalues versus speed.
+
+    Each root is coloured by its name at that speed (``result.names``), so a
+    column that changes nature (a weave pair splitting into two capsize roots)
+    changes colour there. Only the upper half plane's imaginary parts are drawn.
+    """
     import matplotlib.pyplot as plt
     if ax is None:
         _fig, ax = plt.subplots(figsize=(7, 4.5))
     seen = set()
-    for j, name in enumerate(result.modes):
+    for j in range(result.eigenvalues.shape[1]):
         lam = result.eigenvalues[:, j]
-        label = name if name not in seen else None
-        seen.add(name)
-        ax.plot(result.speeds, lam.real, "-", color=_COLOURS.get(name, "k"), label=label)
-        if imag and j < len(result.modes) and lam.imag.max() > 0:
-            ax.plot(result.speeds, lam.imag, ":", color=_COLOURS.get(name, "k"))
+        for name, mask in _name_runs(result.names[:, j]):
+            colour = _COLOURS.get(name, "k")
+            label = name if name not in seen else None
+            seen.add(name)
+            ax.plot(result.speeds, np.where(mask, lam.real, np.nan), "-", color=colour,
+                    label=label)
+            if imag and np.nanmax(np.where(mask, lam.imag, np.nan), initial=0.0) > 0:
+                ax.plot(result.speeds, np.where(mask & (lam.imag > 0), lam.imag, np.nan), ":",
+                        color=colour)
     ax.axhline(0.0, color="k", lw=0.6)
     for a, b in result.stable:
         ax.axvspan(a, b, color="0.9", zorder=-1)
     ax.set_xlabel("speed v (m/s)")
-    ax.set_ylabel("eigenvalue (1/s): real solid, imaginary dotted")
+    ax.set_ylabel("real part (solid), imaginary (dotted) (1/s)")
     if ylim is not None:
         ax.set_ylim(*ylim)
     ax.legend(loc="best", fontsize="small")
@@ -1036,20 +1061,28 @@ def plot_eigenvalues(result, ax=None, imag=True, ylim=None):
     return ax
 
 
-def plot_root_locus(result, ax=None, xlim=None, ylim=None):
-    """The eigenvalues in the complex plane, coloured by mode, as the speed rises."""
+def plot_root_locus(result, ax=None, xlim=None, ylim=None, colorbar=True):
+    """The eigenvalues in the complex plane as the speed rises.
+
+    Marker colour is the speed (colour bar), marker shape the root's name at
+    that speed (legend); a thin grey line joins each column's roots.
+    """
     import matplotlib.pyplot as plt
     if ax is None:
         _fig, ax = plt.subplots(figsize=(6, 5))
-    seen = set()
-    for j, name in enumerate(result.modes):
+    vmin, vmax = float(result.speeds.min()), float(result.speeds.max())
+    sc = None
+    for j in range(result.eigenvalues.shape[1]):
         lam = result.eigenvalues[:, j]
-        ax.scatter(lam.real, lam.imag, c=result.speeds, cmap="viridis", s=8,
-                   marker="o", label=None)
-        if name not in seen:
-            ax.plot([], [], "o", color=_COLOURS.get(name, "k"), label=name)
-            seen.add(name)
-        ax.plot(lam.real, lam.imag, "-", lw=0.6, color=_COLOURS.get(name, "k"))
+        ax.plot(lam.real, lam.imag, "-", lw=0.5, color="0.6", zorder=1)
+        for name in dict.fromkeys(result.names[:, j]):
+            sel = result.names[:, j] == name
+            sc = ax.scatter(lam.real[sel], lam.imag[sel], c=result.speeds[sel], cmap="viridis",
+                            vmin=vmin, vmax=vmax, s=14, marker=_MARKERS.get(str(name), "o"),
+                            zorder=2, linewidths=0)
+    for name in dict.fromkeys(result.names.T.ravel()):
+        ax.scatter([], [], marker=_MARKERS.get(str(name), "o"), color="0.3", s=20,
+                   label=str(name))
     ax.axvline(0.0, color="k", lw=0.6)
     ax.set_xlabel("real part (1/s)")
     ax.set_ylabel("imaginary part (rad/s)")
@@ -1057,9 +1090,10 @@ def plot_root_locus(result, ax=None, xlim=None, ylim=None):
         ax.set_xlim(*xlim)
     if ylim is not None:
         ax.set_ylim(*ylim)
-    ax.legend(loc="best", fontsize="small")
-    ax.set_title(f"{result.model}: root locus, speed {result.speeds.min():g}-"
-                 f"{result.speeds.max():g} m/s (colour)")
+    ax.legend(loc="best", fontsize="small", title="mode (marker)")
+    if colorbar and sc is not None:
+        ax.figure.colorbar(sc, ax=ax, label="speed v (m/s)")
+    ax.set_title(f"{result.model}: root locus")
     return ax
 
 

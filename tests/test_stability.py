@@ -215,7 +215,8 @@ def test_in_plane_roots_match_the_nonlinear_settling_transient():
 
 @pytest.mark.parametrize("speed", [2.0, 5.0, 10.0])
 def test_every_lateral_root_matches_a_nonlinear_run_along_its_eigenvector(speed):
-    """Issue 15: start on each lateral eigenvector; rate within 1 %, frequency too."""
+    """Issue 15: start on each lateral eigenvector; rate and frequency within 1e-4
+    (the issue asks for 1 %)."""
     lin = linearise("scooter", speed, progress=False)
     done = set()
     for j in range(4):
@@ -226,9 +227,9 @@ def test_every_lateral_root_matches_a_nonlinear_run_along_its_eigenvector(speed)
         t_end = 2.5 if lam.real > 0 else float(np.clip(4.0 / abs(lam.real), 0.6, 2.5))
         run = perturbation_run("scooter", speed, roll=1e-5, along_mode=j, t_end=t_end,
                                t_fit=0.2, backend="numba")
-        assert run.relative_error < 0.01, (speed, j, lam, run.fitted)
+        assert run.relative_error < 1e-4, (speed, j, lam, run.fitted)
         if lam.imag != 0:
-            assert run.frequency_error < 0.01, (speed, j, lam, run.fitted)
+            assert run.frequency_error < 1e-4, (speed, j, lam, run.fitted)
         assert np.abs(run.roll).max() < 1e-2              # the linear regime
     assert len(done) == (3 if lin.eigenvalues[0].imag != 0 else 4)
 
