@@ -630,7 +630,8 @@ class StabilityResult:
     def summary(self):
         """A few lines of text: critical speeds and stable ranges."""
         lines = [f"model {self.model}: {len(self.speeds)} speeds from {self.speeds.min():g} to "
-                 f"{self.speeds.max():g} m/s, modes {', '.join(dict.fromkeys(self.modes))}"]
+                 f"{self.speeds.max():g} m/s",
+                 f"  modes: {', '.join(dict.fromkeys(self.names.T.ravel()))}"]
         for name, vs in self.critical.items():
             lines.append(f"  {name}: crosses the imaginary axis at "
                          + (", ".join(f"{v:.10g}" for v in vs) + " m/s" if vs else "no speed"))
