@@ -25,9 +25,14 @@ nonholonomic constraints ``B(q) qd = 0``:
    the forward speed do not feed back (their columns of ``A`` vanish in the other
    rows, which is checked); dropping them leaves the state matrix whose
    eigenvalues decide stability.
-5. *Modes.* The lateral eigenvalues are named as for the bicycle (weave,
-   capsize, castering), the in-plane ones of the scooter's suspensions bounce
-   and pitch; see :func:`name_lateral` and :func:`name_in_plane`.
+5. *Modes.* Each root is named from its eigenvector at that speed alone: the
+   lateral ones weave (oscillatory), castering (the most steer-dominated real
+   root) or capsize (the other real roots), the in-plane ones of the scooter's
+   suspensions bounce and pitch; see :func:`name_lateral` and
+   :func:`name_in_plane`. A sweep follows each root by continuity
+   (:func:`track`) and names it at every speed by the same rules.
+6. *Check.* :func:`settling_fit` and :func:`perturbation_run` fit the roots of
+   the full nonlinear model (:func:`matrix_pencil`) to compare.
 
 With the kept coordinates ``y`` and ``M_r = S^T M S`` (``S = dqd/du``), the
 second-order form ``M_r y'' + C y' + K y = 0`` has ``C = -M_r A_uu`` and
@@ -329,16 +334,20 @@ class ReducedEquations:
         x0[self.n_q + spec.speeds.index(spec.forward)] = speed
         eq = [self.state_names.index(c) for c in spec.equilibrium]
         eq_u = [self.state_names.index(f"{c}_d") for c in spec.equilibrium]
+        failed = "the static equilibrium of the suspensions did not converge"
         for _ in range(30):
             if not eq:
                 break
-            f = self.rhs(x0).real
-            if np.abs(f[eq_u]).max() < equilibrium_tol:
-                break
-            J = self.jacobian(x0, eq)[eq_u]
+            try:
+                f = self.rhs(x0).real
+                if np.abs(f[eq_u]).max() < equilibrium_tol:
+                    break
+                J = self.jacobian(x0, eq)[eq_u]
+            except RuntimeError as exc:          # the position problem failed on the way
+                raise RuntimeError(f"{failed} ({exc})") from None
             x0[eq] -= np.linalg.solve(J, f[eq_u])
         else:
-            raise RuntimeError("the static equilibrium of the suspensions did not converge")
+            raise RuntimeError(failed)
         self._q_last = self.coordinates(x0[:self.n_q])
         return x0
 
@@ -351,8 +360,8 @@ class Linearisation:
     ``A`` (k x k) is the state matrix of the kept states ``state_names``
     (coordinates, then their speeds, the same order); ``M, C, K`` the second-order
     form ``M y'' + C y' + K y = 0`` of the kept coordinates ``y``;
-    ``eigenvalues`` (k) and ``eigenvectors`` (k x k, columns) of ``A``, ordered
-    as ``modes``. ``A_full`` and ``full_state_names`` before dropping the ignorable
+    ``eigenvalues`` (k) and ``eigenvectors`` (k x k, columns) of ``A``, named
+    by ``modes`` (from the eigenvectors, see :func:`name_lateral`). ``A_full`` and ``full_state_names`` before dropping the ignorable
     states; ``q0, qd0`` the reference (all coordinates and speeds).
     """
 
