@@ -202,5 +202,6 @@ class Scoreboard:
         }
         path = self.results_path
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(results, indent=2) + "\n")
+        from scooter.atomic import write_text
+        write_text(path, json.dumps(results, indent=2) + "\n")
         return path

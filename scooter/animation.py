@@ -45,6 +45,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+from .atomic import atomic_path, write_text
+
 __all__ = ["ScooterScene", "frame_indices", "animate", "to_html", "save", "AnimationHTML",
            "add_arguments", "run", "STATURE", "FORMATS"]
 
@@ -380,8 +382,8 @@ def save(result, path, fps=12, playback=1.0, dpi=72, progress=None, **scene_kw) 
     if fmt == "mp4" and shutil.which("ffmpeg") is None:
         raise ValueError("MP4 needs ffmpeg, which is not installed; write .html or .gif instead")
     if fmt == "html":
-        path.write_text(to_html(result, fps=fps, playback=playback, dpi=dpi, progress=progress,
-                                **scene_kw))
+        write_text(path, to_html(result, fps=fps, playback=playback, dpi=dpi, progress=progress,
+                                 **scene_kw))
         return path
     anim = animate(result, fps=fps, playback=playback, **scene_kw)
     if fmt == "gif":
@@ -389,8 +391,10 @@ def save(result, path, fps=12, playback=1.0, dpi=72, progress=None, **scene_kw) 
     else:
         from matplotlib.animation import FFMpegWriter
         writer = FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
-    anim.save(str(path), writer=writer, dpi=dpi,
-              progress_callback=(lambda i, total: progress(i + 1, total)) if progress else None)
+    with atomic_path(path) as tmp:
+        anim.save(str(tmp), writer=writer, dpi=dpi,
+                  progress_callback=(lambda i, total: progress(i + 1, total)) if progress
+                  else None)
     return path
 
 
@@ -409,8 +413,9 @@ def add_arguments(parser):
 
 def run(args) -> int:
     """Simulate, then write the animation; bad input raises :class:`scooter.cli.UsageError`."""
-    from .cli import UsageError, simulation_kwargs
+    from .cli import UsageError, check_outputs, simulation_kwargs
     from .simulate import simulate
+    check_outputs(output=(args.output, tuple("." + f for f in FORMATS)))
     fmt = Path(args.output).suffix.lower().lstrip(".")
     if fmt not in FORMATS:
         raise UsageError(f"--output must name a .html, .gif or .mp4 file, got {args.output!r}")

@@ -262,11 +262,8 @@ def run(args) -> int:
     if args.t_end is not None and not (0 < args.t_end <= 1000):
         raise UsageError(f"--t-end must be in (0, 1000] s, got {args.t_end}")
     if args.json:
-        parent = Path(args.json).resolve().parent
-        if not parent.is_dir():
-            raise UsageError(f"--json: folder {parent} does not exist")
-        if Path(args.json).is_dir():
-            raise UsageError(f"--json must name a file, {args.json!r} is a folder")
+        from .cli import check_outputs
+        check_outputs(json=(args.json, None))
     say = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
     data = benchmark(names, calls=args.calls, t_end=args.t_end,
                      cold_start=not (args.no_cold_start or args.no_starts),
@@ -274,6 +271,7 @@ def run(args) -> int:
     data["command"] = _command_line(args)
     print(format_table(data))
     if args.json:
-        Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
+        from .atomic import write_text
+        write_text(args.json, json.dumps(data, indent=2) + "\n")
         print(f"wrote {args.json}")
     return 0

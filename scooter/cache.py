@@ -16,6 +16,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from . import atomic
+
 __all__ = ["cache_dir", "content_key", "load", "store", "clear", "atomic_write_bytes"]
 
 FORMAT_VERSION = "1"
@@ -42,17 +44,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` so that readers see the old file or the new one, never half."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic.write_bytes(path, data)
 
 
 def _path(kind: str, key: str) -> Path:

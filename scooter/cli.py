@@ -18,6 +18,8 @@ import importlib
 import math
 import sys
 
+from .atomic import atomic_path, check_output_path
+
 __all__ = ["main", "add_simulation_arguments", "simulation_kwargs", "parse_set"]
 
 # Subcommands implemented in their own modules: name -> (module, one-line help).
@@ -109,13 +111,24 @@ def simulation_kwargs(args):
                 liftoff_tolerance=args.liftoff_tolerance, progress=not args.quiet)
 
 
+def check_outputs(**options):
+    """Check output paths before any work: ``check_outputs(output=(path, suffixes), ...)``.
+
+    Each keyword is an option name (``plot`` for ``--plot``) with its path (None:
+    not given) and allowed extensions; the first bad one raises :class:`UsageError`.
+    """
+    for name, (path, suffixes) in options.items():
+        if path is not None:
+            try:
+                check_output_path(path, "--" + name.replace("_", "-"), suffixes)
+            except ValueError as exc:
+                raise UsageError(str(exc)) from None
+
+
 def _cmd_simulate(args):
     from .simulate import simulate
     kwargs = simulation_kwargs(args)
-    if args.output and not args.output.endswith(".npz"):
-        raise UsageError(f"--output must name a .npz file, got {args.output!r}")
-    if args.plot and not args.plot.lower().endswith((".png", ".pdf", ".svg")):
-        raise UsageError(f"--plot must name a .png, .pdf or .svg file, got {args.plot!r}")
+    check_outputs(output=(args.output, (".npz",)), plot=(args.plot, (".png", ".pdf", ".svg")))
     try:
         result = simulate(**kwargs)
     except ValueError as exc:
@@ -127,7 +140,8 @@ def _cmd_simulate(args):
     if args.plot:
         from .plotting import summary_figure
         fig = summary_figure(result)
-        fig.savefig(args.plot, dpi=120)
+        with atomic_path(args.plot) as tmp:
+            fig.savefig(tmp, dpi=120)
         print(f"wrote {args.plot}")
     return 0
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import platform
 import sys
 import time
@@ -22,9 +23,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy
-from scipy.integrate import DOP853, RK23, RK45
+from scipy.integrate import BDF, DOP853, RK23, RK45, Radau
 from scipy.optimize import brentq
 
+from .atomic import atomic_path
 from .backends import DEFAULT_BACKEND, get_backend
 from .initial import scooter_initial_state
 from .model import BODIES, CONSTRAINTS, COORDINATES, scooter_model
@@ -32,11 +34,21 @@ from .parameters import Parameters
 from .scenarios import Scenario, get_scenario
 
 __all__ = ["simulate", "SimulationResult", "METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL",
-           "normal_forces"]
+           "DEFAULT_MAX_STEPS", "DEFAULT_MIN_STEP", "normal_forces"]
 
-METHODS = {"RK45": RK45, "DOP853": DOP853, "RK23": RK23}
+METHODS = {"RK45": RK45, "DOP853": DOP853, "RK23": RK23, "Radau": Radau, "BDF": BDF}
+#: The explicit methods; ``Radau`` and ``BDF`` are implicit (for stiff suspensions).
+EXPLICIT_METHODS = ("RK45", "DOP853", "RK23")
 DEFAULT_RTOL = 1e-7
 DEFAULT_ATOL = 1e-9
+#: Smallest tolerances double precision can meet: scipy's floor ``100 eps`` for
+#: ``rtol``, and an ``atol`` far below any length (m), angle (rad) or speed of the model.
+MIN_RTOL = 100 * np.finfo(float).eps
+MIN_ATOL = 1e-15
+#: Step budget of a run (accepted steps) and the shortest step allowed (s). A
+#: thesis scenario takes 1 000 - 6 000 steps at the default tolerances.
+DEFAULT_MAX_STEPS = 100_000
+DEFAULT_MIN_STEP = 1e-10
 _PHI2 = COORDINATES.index("phi2")
 
 
@@ -93,7 +105,18 @@ class SimulationResult:
         return self.fell_at is not None
 
     def save_npz(self, path):
-        """Write the arrays and ``meta`` (a JSON string) to an ``.npz`` file."""
+        """Write the arrays and ``meta`` (a JSON string) to an ``.npz`` file, atomically.
+
+        ``.npz`` is appended to a name without it, as numpy does.
+        """
+        path = str(path)
+        if not path.endswith(".npz"):
+            path += ".npz"
+        with atomic_path(path) as tmp:
+            self._write_npz(tmp)
+        return path
+
+    def _write_npz(self, path):
         np.savez_compressed(
             path, t=self.t, q=self.q, qd=self.qd, lam=self.lam, residual=self.residual,
             energy=self.energy, r=self.r, contact=self.contact, rotations=self.rotations,
@@ -131,13 +154,34 @@ class SimulationResult:
         return "\n".join(lines)
 
 
-def _check_positive(name, value, upper=None, allow_zero=False):
-    ok = isinstance(value, (int, float)) and math.isfinite(value) and (
-        value >= 0 if allow_zero else value > 0) and (upper is None or value <= upper)
+def _is_real(value) -> bool:
+    """A real number (Python or numpy scalar), not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def _check_positive(name, value, upper=None, allow_zero=False, lower=None):
+    ok = _is_real(value) and math.isfinite(value) and (
+        value >= 0 if allow_zero else value > 0) and (upper is None or value <= upper) and (
+        lower is None or value >= lower)
     if not ok:
-        low = ">= 0" if allow_zero else "> 0"
+        low = f">= {lower:.3g}" if lower is not None else ">= 0" if allow_zero else "> 0"
         rng = f"{low}" + (f" and <= {upper:g}" if upper is not None else "")
         raise ValueError(f"{name} must be a finite number {rng}, got {value!r}")
+
+
+def guard_reason(kind, t, n_steps, method, max_steps, min_step):
+    """The text of a run stopped by a guard: ``kind`` is ``"steps"`` or ``"step size"``."""
+    if kind == "steps":
+        mean = f", mean step {t / n_steps:.2g} s" if n_steps and t > 0 else ""
+        text = f"the step budget of {max_steps} steps ran out at t = {t:.4g} s{mean}"
+        more = "raise --max-steps (max_steps)"
+    else:
+        text = f"the step size fell below the minimum {min_step:g} s at t = {t:.4g} s"
+        more = "lower --min-step (min_step)"
+    if method in EXPLICIT_METHODS:
+        return (text + ": too stiff for the explicit integrator: try --integrator Radau "
+                f"(or BDF), or {more}")
+    return text + f": {more}, or loosen the tolerances"
 
 
 class _Fall(Exception):
@@ -146,9 +190,10 @@ class _Fall(Exception):
 
 def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None, t_end=None,
              speed=None, torque_slope=None, amplitude=None, omega=None, alpha=50.0, beta=50.0,
-             rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, max_roll=math.pi / 4, dt_out=0.01,
+             rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, max_roll=math.pi / 4, dt_out=None,
              method="RK45", progress=True, model=None, liftoff_tolerance=None,
-             integrator="auto") -> SimulationResult:
+             integrator="auto", max_steps=DEFAULT_MAX_STEPS,
+             min_step=DEFAULT_MIN_STEP) -> SimulationResult:
     """Simulate a scenario and return a :class:`SimulationResult` (book section 8.2).
 
     Parameters
@@ -164,13 +209,20 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
     alpha, beta : float
         Baumgarte coefficients (1/s); the thesis uses 50, 50.
     rtol, atol : float
-        Integrator tolerances (as in ``scipy.integrate.solve_ivp``).
+        Integrator tolerances (as in ``scipy.integrate.solve_ivp``), at least
+        :data:`MIN_RTOL` and :data:`MIN_ATOL` (what double precision can meet).
     max_roll : float
         Deck roll (rad) at which the scooter counts as fallen.
-    dt_out : float
-        Output sampling interval (s).
+    dt_out : float, optional
+        Output sampling interval (s); default 0.01 s, or ``t_end / 10`` for runs
+        shorter than 0.1 s.
     method : str
-        ``RK45`` (default), ``DOP853`` or ``RK23``.
+        ``RK45`` (default), ``DOP853`` or ``RK23`` (explicit), ``Radau`` or ``BDF``
+        (implicit, for stiff suspensions; always the scipy stepping loop).
+    max_steps : int
+        Step budget: the run stops (with the reason) after this many accepted steps.
+    min_step : float
+        Shortest step (s) allowed before the run stops as too stiff.
     liftoff_tolerance : float, optional
         Tension (N) a contact may carry before the run counts as a wheel leaving
         the ground; default 1 % of the total weight. The contact constraints are
@@ -202,10 +254,16 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
         raise ValueError(f"params must be a Parameters object or a dict, got {type(params).__name__}")
     _check_positive("alpha", alpha, allow_zero=True)
     _check_positive("beta", beta, allow_zero=True)
-    _check_positive("rtol", rtol, upper=0.1)
-    _check_positive("atol", atol, upper=1.0)
+    _check_positive("rtol", rtol, upper=0.1, lower=MIN_RTOL)
+    _check_positive("atol", atol, upper=1.0, lower=MIN_ATOL)
     _check_positive("max_roll", max_roll, upper=math.pi / 2)
+    if dt_out is None:
+        dt_out = min(0.01, sc.t_end / 10)
     _check_positive("dt_out", dt_out, upper=sc.t_end)
+    if not (isinstance(max_steps, numbers.Integral) and not isinstance(max_steps, (bool, np.bool_))
+            and max_steps >= 1):
+        raise ValueError(f"max_steps must be a whole number >= 1, got {max_steps!r}")
+    _check_positive("min_step", min_step, upper=sc.t_end)
     if liftoff_tolerance is None:
         liftoff_tolerance = 0.01 * params.total_mass * params.grav
     if liftoff_tolerance != math.inf:
@@ -231,7 +289,8 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
         f"integrator {'compiled' if compiled is not None else 'scipy ' + method}")
     T, Y, fell_at, reason, n_steps, n_rhs = run(
         be, sc, p, y0, t_grid, alpha=alpha, beta=beta, rtol=rtol, atol=atol, max_roll=max_roll,
-        liftoff_tolerance=tol, method=method, say=say)
+        liftoff_tolerance=tol, method=method, say=say, max_steps=int(max_steps),
+        min_step=float(min_step))
     if fell_at is not None:
         say(f"[simulate {sc.name}] stopped at t = {fell_at:.3f} s: {reason}")
     integrate_s = time.perf_counter() - wall0
@@ -266,13 +325,16 @@ def fall_reasons(max_roll, liftoff_tolerance):
 
 
 def _integrate_scipy(be, sc, p, y0, t_grid, *, alpha, beta, rtol, atol, max_roll,
-                     liftoff_tolerance, method, say):
-    """Step a ``scipy.integrate`` Runge-Kutta solver to ``t_grid[-1]`` watching the fall events.
+                     liftoff_tolerance, method, say, max_steps=DEFAULT_MAX_STEPS,
+                     min_step=DEFAULT_MIN_STEP):
+    """Step a ``scipy.integrate`` solver to ``t_grid[-1]`` watching the fall events.
 
     Returns ``(T, Y, fell_at, reason, n_steps, n_rhs)``: output times and states
     (the grid up to the fall, plus the fall instant), the fall time (s) or None,
-    its reason, and the numbers of steps and right-hand-side evaluations. This is
-    the contract a backend's own ``integrate`` method fulfils too.
+    its reason, and the numbers of steps and right-hand-side evaluations. The run
+    also stops after ``max_steps`` accepted steps or at a step shorter than
+    ``min_step`` (s) (except the last, clipped at ``t_end``). This is the
+    contract a backend's own ``integrate`` method fulfils too.
     """
     wall0 = time.perf_counter()
     n = be.n
@@ -321,6 +383,14 @@ def _integrate_scipy(be, sc, p, y0, t_grid, *, alpha, beta, rtol, atol, max_roll
             fell_at, reason = t_old, f"the integrator failed: {msg}"
             break
         stats["n_steps"] += 1
+        if solver.t < t_end and solver.step_size < min_step:
+            fell_at = solver.t
+            reason = guard_reason("step size", solver.t, stats["n_steps"], method, max_steps,
+                                  min_step)
+        elif stats["n_steps"] >= max_steps and solver.t < t_end:
+            fell_at = solver.t
+            reason = guard_reason("steps", solver.t, stats["n_steps"], method, max_steps,
+                                  min_step)
         dense = solver.dense_output()
         t_new = solver.t
         g_new = events(t_new, solver.y)

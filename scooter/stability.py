@@ -565,9 +565,11 @@ class StabilityResult:
 
     def save_npz(self, path):
         """Write ``speeds, eigenvalues, modes, mode_names, meta`` (JSON) to ``path``."""
-        np.savez_compressed(path, speeds=self.speeds, eigenvalues=self.eigenvalues,
-                            modes=np.array(self.modes),
-                            meta=json.dumps(self.meta))
+        from .atomic import atomic_path
+        with atomic_path(path) as tmp:
+            np.savez_compressed(tmp, speeds=self.speeds, eigenvalues=self.eigenvalues,
+                                modes=np.array(self.modes),
+                                meta=json.dumps(self.meta))
 
     def summary(self):
         """A few lines of text: critical speeds and stable ranges."""
@@ -895,11 +897,8 @@ def add_arguments(parser):
 
 def run(args) -> int:
     """Run the ``stability`` command: eigenvalues, critical speeds, ``.npz`` and plot."""
-    from .cli import UsageError, parse_set
-    if not args.output.endswith(".npz"):
-        raise UsageError(f"--output must name a .npz file, got {args.output!r}")
-    if args.plot and not args.plot.lower().endswith((".png", ".pdf", ".svg")):
-        raise UsageError(f"--plot must name a .png, .pdf or .svg file, got {args.plot!r}")
+    from .cli import UsageError, check_outputs, parse_set
+    check_outputs(output=(args.output, (".npz",)), plot=(args.plot, (".png", ".pdf", ".svg")))
     speeds = parse_speeds(args.speeds)
     if args.model == "scooter":
         changes = parse_set(args.set)
@@ -928,7 +927,9 @@ def run(args) -> int:
         plot_eigenvalues(result, axes[0], ylim=_default_ylim(result))
         plot_root_locus(result, axes[1])
         fig.tight_layout()
-        fig.savefig(args.plot, dpi=110)
+        from .atomic import atomic_path
+        with atomic_path(args.plot) as tmp:
+            fig.savefig(tmp, dpi=110)
         plt.close(fig)
         print(f"wrote {args.plot}")
     return 0

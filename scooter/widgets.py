@@ -30,6 +30,8 @@ import html
 import io
 import math
 import re
+import sys
+import threading
 import time
 
 import ipywidgets as W
@@ -61,6 +63,47 @@ PARAMETER_SLIDERS = {
 _STYLE = {"description_width": "170px"}
 _LAYOUT = W.Layout(width="420px")
 _PERCENT = re.compile(r"\(\s*(\d+(?:\.\d+)?)\s*%\)")
+
+
+class _ThreadStderr(io.TextIOBase):
+    """``sys.stderr`` while explorers run: each thread's writes go to its own stream.
+
+    ``contextlib.redirect_stderr`` swaps one process-wide object, so explorers
+    running in several threads would read each other's progress (and leave
+    ``sys.stderr`` swapped). This router is installed once; a thread that has
+    registered a stream writes there, every other thread to the original.
+    """
+
+    _lock = threading.Lock()
+
+    def __init__(self, original):
+        self.original = original
+        self.streams = {}
+
+    def writable(self):
+        return True
+
+    def write(self, text):
+        return self.streams.get(threading.get_ident(), self.original).write(text)
+
+    def flush(self):
+        self.streams.get(threading.get_ident(), self.original).flush()
+
+    @classmethod
+    @contextlib.contextmanager
+    def redirect(cls, stream):
+        """Send this thread's ``sys.stderr`` writes to ``stream`` inside the block."""
+        with cls._lock:
+            router = sys.stderr if isinstance(sys.stderr, cls) else cls(sys.stderr)
+            sys.stderr = router
+            router.streams[threading.get_ident()] = stream
+        try:
+            yield stream
+        finally:
+            with cls._lock:
+                router.streams.pop(threading.get_ident(), None)
+                if not router.streams and sys.stderr is router:
+                    sys.stderr = router.original
 
 
 class _ProgressStream(io.TextIOBase):
@@ -252,7 +295,7 @@ class Explorer:
         self.status.value = f"running {kwargs['scenario']} for {kwargs['t_end']:g} s ..."
         wall0 = time.perf_counter()
         try:
-            with contextlib.redirect_stderr(_ProgressStream(self._on_progress)):
+            with _ThreadStderr.redirect(_ProgressStream(self._on_progress)):
                 result = self.simulate(**kwargs)
         except Exception as exc:  # noqa: BLE001 - shown to the reader, not raised
             self.progress.bar_style = "danger"

@@ -254,9 +254,38 @@ def test_fresh_process_loads_caches_and_survives_a_corrupt_numba_cache(model, nu
                           cwd=ROOT, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stdout.startswith("(34,)")
-    assert "unreadable" in proc.stderr
+    assert "failed its checksum" in proc.stderr       # caught before numba read it
     assert "compiled buffer_size" in proc.stderr
     assert "compiled evaluate" not in proc.stderr     # the rest came from the cache
+
+
+def test_damaged_machine_code_is_never_loaded(model, numba_backend, tmp_path):
+    """Zeros in the middle of a compiled file (issue 12.1: SIGSEGV in every later run)."""
+    folder = _copy_cache(cache.cache_dir(), tmp_path / "cache", model)
+    module = folder / nb.generated_module_path(model).name
+    assert not nb.unverified_compiled(module)          # the copy is what was recorded
+    for name in ("evaluate", "buffer_size"):
+        (data,) = (folder / "__pycache__").glob(f"*.{name}-*.nbc")
+        blob = bytearray(data.read_bytes())
+        third = len(blob) // 3
+        blob[third:2 * third] = bytes(third)
+        data.write_bytes(bytes(blob))
+    bad = nb.unverified_compiled(module)
+    assert sorted(nb._function_of(module, f) for f in bad) == ["buffer_size", "evaluate"]
+    # evaluate's recompilation is the slow one: in the subprocess only buffer_size is damaged
+    (ev,) = (folder / "__pycache__").glob("*.evaluate-*.nbc")
+    ev.write_bytes((numba_backend.module_path.parent / "__pycache__" / ev.name).read_bytes())
+    env = dict(os.environ, SCOOTER_CACHE_DIR=str(tmp_path / "cache"))
+    cmd = [sys.executable, "-m", "scooter", "simulate", "constant-speed", "--t-end", "0.05",
+           "--quiet"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = [ln for ln in proc.stderr.splitlines() if "checksum" in ln]
+    assert len(lines) == 1 and "buffer_size" in lines[0] and "evaluate" not in lines[0]
+    assert "completed without a fall" in proc.stdout
+    assert not nb.unverified_compiled(module)          # recompiled and recorded anew
+    again = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=600)
+    assert again.returncode == 0 and "checksum" not in again.stderr
 
 
 # -- the generated sparse solve ---------------------------------------------------------------

@@ -123,7 +123,7 @@ def test_result_arrays_and_npz(tmp_path):
     (dict(t_end=-1.0), "t_end must be in (0, 1000]"),
     (dict(speed=float("nan")), "speed must be in [0, 50]"),
     (dict(alpha=-1.0), "alpha must be a finite number >= 0"),
-    (dict(rtol=0.0), "rtol must be a finite number > 0"),
+    (dict(rtol=0.0), "rtol must be a finite number >= 2.22e-14"),
     (dict(params={"m8": -3}), "parameter m8 must be > 0"),
     (dict(method="Euler"), "unknown method 'Euler'"),
 ])

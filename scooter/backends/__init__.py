@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import threading
 
 from .base import Backend
 
@@ -27,6 +28,7 @@ __all__ = ["Backend", "register_backend", "available_backends", "get_backend", "
 
 _FACTORIES: dict = {}
 _INSTANCES: dict = {}
+_BUILD_LOCK = threading.RLock()
 DEFAULT_BACKEND = "numba"
 
 
@@ -77,18 +79,20 @@ def get_backend(name: str = DEFAULT_BACKEND, model=None, progress=None, **option
 
     ``progress`` (print build messages) is passed to factories that accept it; it
     is not part of the identity of the instance, so a quiet and a verbose call
-    share one backend.
+    share one backend. Safe to call from several threads: one build, one instance,
+    and the built-in backends keep their scratch per thread.
     """
     factory = _factory(name)
     if model is None:
         from ..model import scooter_model
         model = scooter_model(progress=progress is not False)
     key = (name, model.key, tuple(sorted(options.items())))
-    if key not in _INSTANCES:
-        if progress is not None and _accepts_progress(factory):
-            options = dict(options, progress=progress)
-        _INSTANCES[key] = factory(model, **options)
-    return _INSTANCES[key]
+    with _BUILD_LOCK:  # threads asking at once share one build
+        if key not in _INSTANCES:
+            if progress is not None and _accepts_progress(factory):
+                options = dict(options, progress=progress)
+            _INSTANCES[key] = factory(model, **options)
+        return _INSTANCES[key]
 
 
 register_backend("lambdify", "scooter.backends.lambdify_backend:LambdifyBackend")

@@ -26,18 +26,20 @@ then keeps the compiled machine code beside it, so a second process loads
 everything in well under a second. A module file whose checksum does not
 match is regenerated; compiled code that fails to load is recompiled.
 
-Thread safety: each backend instance owns one scratch buffer; do not call the
-same instance from several threads at once.
+Thread safety: every thread gets its own scratch buffer (made on its first
+call) and every compiled run its own, so one instance may be shared by threads.
 """
 from __future__ import annotations
 
 import hashlib
 import importlib.util
 import inspect
+import json
 import math
 import os
 import shutil
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -366,10 +368,13 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
     interpolant.
 
     Carried between calls: ``y, f`` (FSAL derivative), ``lam``, ``g_prev``,
-    ``fstate = [t, h_abs, t_fall]``, ``istate = [k_next, n_out, n_steps, n_rhs,
-    event]``. Returns 0 (done), 1 (a fall event, index in ``istate[4]``, time in
+    ``fstate = [t, h_abs, t_fall, max_steps, h_min]``, ``istate = [k_next, n_out,
+    n_steps, n_rhs, event]``. The guards: at most ``max_steps`` accepted steps in
+    all, and no step shorter than ``h_min`` (s) except the last one, clipped at
+    ``t_end``. Returns 0 (done), 1 (a fall event, index in ``istate[4]``, time in
     ``fstate[2]``), 2 (singular matrix), 3 (non-finite accelerations), 4 (step
-    size too small); on 2-4 ``fstate[2]`` is the time of the last accepted step.
+    size below the spacing of doubles), 5 (step budget used up), 6 (step size
+    below ``h_min``); on 2-6 ``fstate[2]`` is the time of the last accepted step.
     """
     n2 = y.size
     n_stages = RK_B.size
@@ -416,7 +421,12 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
     Q = np.empty((n2, RK_P.shape[1]))
     t = fstate[0]
     h_abs = fstate[1]
+    max_steps = fstate[3]
+    h_min = fstate[4]
     while t < t_stop and t < t_end:
+        if istate[2] >= max_steps:
+            fstate[2] = t
+            return 5
         min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
         if h_abs < min_step:
             h_abs = min_step
@@ -428,6 +438,9 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
             if h_abs < min_step:
                 fstate[2] = t
                 return 4
+            if h_abs < h_min and t + h_abs < t_end:
+                fstate[2] = t
+                return 6
             t_new = t + h_abs
             if t_new > t_end:
                 t_new = t_end
@@ -572,6 +585,7 @@ _DECORATORS = {
     "generated": '@njit(cache=True, error_model="numpy", no_cpython_wrapper=True)',
 }
 _CHECK_PREFIX = "# sha256 of the text above: "
+MODULE_PREFIX = "scooter_numba_"
 
 
 def _kernel_source():
@@ -593,7 +607,7 @@ def module_key(model) -> str:
 def generated_module_path(model) -> Path:
     """Where the generated module of ``model`` lives (in the cache folder)."""
     key = module_key(model)
-    return cache.cache_dir() / f"numba-{key[:24]}" / f"scooter_numba_{key[:24]}.py"
+    return cache.cache_dir() / f"numba-{key[:24]}" / f"{MODULE_PREFIX}{key[:24]}.py"
 
 
 def module_text(model, key) -> str:
@@ -656,7 +670,150 @@ def ensure_module_file(model, path=None, key=None, say=None) -> bool:
 def _drop_compiled(path: Path, function: str) -> None:
     """Remove numba's cache files (index and data) of one function of the module at ``path``."""
     for f in (path.parent / "__pycache__").glob(f"{path.stem}.{function}-*"):
-        f.unlink(missing_ok=True)
+        try:
+            f.unlink(missing_ok=True)
+        except OSError:  # a read-only folder: the file stays, and is never blessed
+            pass
+
+
+# ----------------------------------------------------------------------------------------
+# Compiled code is verified before numba loads it.
+# ----------------------------------------------------------------------------------------
+#: The manifest beside the generated module: SHA-256 of every compiled file numba wrote
+#: for it, recorded after a successful compilation (or load) of all entry points.
+MANIFEST_NAME = "compiled.sha256.json"
+_COMPILED_SUFFIXES = (".nbi", ".nbc")
+
+
+def _compiled_files(path: Path):
+    """numba's index and data files of the module at ``path`` (sorted)."""
+    folder = path.parent / "__pycache__"
+    try:
+        entries = sorted(folder.iterdir())
+    except OSError:
+        return []
+    return [f for f in entries if f.name.startswith(path.stem + ".")
+            and f.suffix in _COMPILED_SUFFIXES]
+
+
+def _sha256_file(f: Path) -> str | None:
+    h = hashlib.sha256()
+    try:
+        with open(f, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+    except OSError:  # unreadable, or a directory in its place
+        return None
+    return h.hexdigest()
+
+
+def read_manifest(path: Path) -> dict:
+    """``{file name: sha256}`` of the compiled files recorded for the module at ``path``."""
+    try:
+        data = json.loads((path.parent / MANIFEST_NAME).read_text())
+        files = data["files"]
+        if not all(isinstance(k, str) and isinstance(v, str) for k, v in files.items()):
+            return {}
+        return files
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return {}
+
+
+def unverified_compiled(path: Path) -> list:
+    """Compiled files of the module at ``path`` that are not in its manifest as they are.
+
+    A file missing from the manifest (written by a run that did not finish, or
+    by hand) counts as unverified, as does one whose SHA-256 differs (damaged).
+    """
+    recorded = read_manifest(path)
+    return [f for f in _compiled_files(path) if recorded.get(f.name) != _sha256_file(f)]
+
+
+def _function_of(path: Path, f: Path) -> str:
+    """``"evaluate"`` from ``scooter_numba_<key>.evaluate-123.py311.1.nbc``."""
+    return f.name[len(path.stem) + 1:].split("-", 1)[0]
+
+
+def discard_unverified(path: Path) -> list:
+    """Remove every compiled file of a function with an unverified file; their names.
+
+    Called before the module is imported, so that numba never loads machine
+    code that was not recorded after a successful compile. Prints one line
+    when something is discarded.
+    """
+    bad = unverified_compiled(path)
+    functions = sorted({_function_of(path, f) for f in bad})
+    for name in functions:
+        _drop_compiled(path, name)
+    if functions:
+        print(f"scooter: compiled code of {', '.join(functions)} in {path.parent} failed its "
+              "checksum (damaged or unrecorded); discarded, recompiling", file=sys.stderr)
+    return functions
+
+
+def write_manifest(path: Path) -> None:
+    """Record the SHA-256 of the module's compiled files (atomically); silent if read-only."""
+    files = {f.name: digest for f in _compiled_files(path)
+             if (digest := _sha256_file(f)) is not None}
+    text = json.dumps({"module": path.name, "files": files}, indent=1, sort_keys=True) + "\n"
+    try:
+        cache.atomic_write_bytes(path.parent / MANIFEST_NAME, text.encode())
+    except OSError:
+        pass
+
+
+def _entry_points_recorded(path: Path) -> bool:
+    """Every entry point has a verified index file (a read-only cache is usable as it is)."""
+    names = {_function_of(path, f) for f in _compiled_files(path) if f.suffix == ".nbi"}
+    return all(name in names for k, role in KERNELS if role == "entry" for name in [k.__name__])
+
+
+def _register_locator() -> None:
+    """Put scooter's locator first in numba's list (see :class:`ScooterCacheLocator`)."""
+    from numba.core import caching
+    locators = caching.CacheImpl._locator_classes
+    if not any(getattr(c, "_scooter", False) for c in locators):
+        locators.insert(0, _locator_class(caching))
+
+
+def _locator_class(caching):
+    base = caching.InTreeCacheLocator
+
+    class ScooterCacheLocator(base):
+        """numba's in-tree locator (``__pycache__`` beside the module), for scooter's modules only.
+
+        Unlike numba's own it also serves a read-only folder (loading works; scooter
+        switches saving off there), so that numba never falls back to caching
+        scooter's code under ``~/.cache/numba`` or ``$NUMBA_CACHE_DIR``.
+        """
+
+        _scooter = True
+
+        def ensure_cache_path(self):
+            path = self.get_cache_path()
+            if not os.path.isdir(path):
+                os.makedirs(path, exist_ok=True)
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if not os.path.basename(py_file).startswith(MODULE_PREFIX):
+                return None
+            self = cls(py_func, py_file)
+            try:
+                self.ensure_cache_path()
+            except OSError:  # no folder and none can be made: reads find nothing
+                pass
+            return self
+
+    return ScooterCacheLocator
+
+
+def _no_saving(module) -> None:
+    """Switch off numba's cache writes for every compiled function of ``module``."""
+    for obj in vars(module).values():
+        fc = getattr(obj, "_cache", None)
+        if fc is not None and hasattr(fc, "save_overload"):
+            fc.save_overload = lambda sig, data: None
 
 
 def _import_path(path: Path, name: str):
@@ -669,6 +826,36 @@ def _import_path(path: Path, name: str):
         sys.modules.pop(name, None)
         raise
     return module
+
+
+def _writable(folder: Path) -> bool:
+    from ..atomic import can_write
+    return folder.is_dir() and can_write(folder)
+
+
+def _temporary_module(model, key) -> Path:
+    """The generated module written to a fresh temporary folder, removed when Python exits."""
+    import atexit
+    import tempfile
+    folder = Path(tempfile.mkdtemp(prefix="scooter-numba-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    path = folder / f"{MODULE_PREFIX}{key[:24]}.py"
+    path.write_text(module_text(model, key))
+    return path
+
+
+class _Workspace:
+    """One thread's scratch arrays: the flat buffer and its views, and the output arrays."""
+
+    def __init__(self, mod, n, k, npoints):
+        self.buf = np.zeros(mod.buffer_size())
+        (self.L, self.lqd, self.Mhat, self.Qhat, self.Qhat_v, self.r, self.C, self.D, self.E,
+         self.Ddot_qd, self.Edot, self.Mq, self.fq, self.A, self.x) = mod.workspace(self.buf)
+        self.pos = np.zeros((k, 3))
+        self.rot = np.zeros((k, 3, 3))
+        self.pts = np.zeros((npoints, 3))
+        self.pot = np.zeros(1)
+        self.dy = np.zeros(2 * n)
 
 
 class NumbaBackend(Backend):
@@ -692,16 +879,7 @@ class NumbaBackend(Backend):
         self._mod = self._load_module(model)
         self._point_names = list(model.points)
         self._compile_entry_points()
-        self._buf = np.zeros(self._mod.buffer_size())
-        (self._L, self._lqd, self._Mhat, self._Qhat, self._Qhat_v, self._r, self._C, self._D,
-         self._E, self._Ddot_qd, self._Edot, self._Mq, self._fq, self._A,
-         self._x) = self._mod.workspace(self._buf)
-        k = len(model.body_names)
-        self._pos = np.zeros((k, 3))
-        self._rot = np.zeros((k, 3, 3))
-        self._pts = np.zeros((len(self._point_names), 3))
-        self._pot = np.zeros(1)
-        self._dy = np.zeros(2 * self.n)
+        self._tls = threading.local()
         self._n2 = 2 * self.n
         self._evaluate = self._mod.evaluate
         self.build_seconds = time.perf_counter() - start
@@ -709,11 +887,44 @@ class NumbaBackend(Backend):
 
     # -- building --------------------------------------------------------------------------
     def _load_module(self, model):
+        """Write (if needed), verify and import the generated module.
+
+        Three cases: a writable cache folder (compiled files that fail their
+        checksum are discarded first); a read-only folder whose compiled code is
+        complete and verified (used as it is, numba's saving switched off); and
+        anything else (no folder, read-only and incomplete, an entry in the way):
+        the module goes to a temporary folder removed at exit, so the run works
+        but nothing is cached.
+        """
         path = self.module_path
         name = path.stem
+        self._cache_mode = "writable"
         if name in sys.modules and getattr(sys.modules[name], "KEY", None) == self._key:
             return sys.modules[name]
-        ensure_module_file(model, path, self._key, self._say)
+        _register_locator()
+        problem = None
+        try:
+            ensure_module_file(model, path, self._key, self._say)
+        except OSError as exc:
+            problem = f"cannot write {path} ({exc.strerror or type(exc).__name__})"
+        if problem is None and _writable(path.parent) and (
+                not (path.parent / "__pycache__").exists()
+                or _writable(path.parent / "__pycache__")):
+            discard_unverified(path)
+            return _import_path(path, name)
+        if problem is None:
+            if not unverified_compiled(path) and _entry_points_recorded(path):
+                print(f"scooter: cache folder {path.parent} is read-only: using its verified "
+                      "compiled code as it is (nothing new will be cached)", file=sys.stderr)
+                self._cache_mode = "read-only"
+                module = _import_path(path, name)
+                _no_saving(module)
+                return module
+            problem = f"{path.parent} is read-only and its compiled code is incomplete"
+        print(f"scooter: {problem}: compiling in a temporary folder; nothing will be cached",
+              file=sys.stderr)
+        self._cache_mode = "temporary"
+        self.module_path = path = _temporary_module(model, self._key)
         return _import_path(path, name)
 
     def _compile_entry_points(self):
@@ -741,7 +952,7 @@ class NumbaBackend(Backend):
             "outputs": lambda: mod.outputs(q, p, np.zeros((k, 3)), np.zeros((k, 3, 3)),
                                            np.zeros((len(self._point_names), 3)), np.zeros(1)),
             "dopri5": lambda: mod.dopri5(
-                1, 0.0, 0.0, y.copy(), y.copy(), np.zeros(m), np.zeros(3), np.zeros(5, np.int64),
+                1, 0.0, 0.0, y.copy(), y.copy(), np.zeros(m), np.zeros(5), np.zeros(5, np.int64),
                 p, spec, 50.0, 50.0, 1e-3, 1e-6, 1.0, 1.0, 5, np.zeros(1), np.zeros(2),
                 np.zeros((2, 2 * n)), np.ones(3), *RK, buf()),
         }
@@ -778,73 +989,85 @@ class NumbaBackend(Backend):
                     self._say("  (its cached machine code was stale or for another processor)")
         for name in calls:  # from now on a call with other types raises TypeError
             getattr(mod, name).disable_compile()
+        if self._cache_mode == "writable":  # all compiled or loaded: bless what is on disk
+            write_manifest(self.module_path)
         if loaded:
             self._say(f"loaded {loaded} compiled functions from the cache in "
                       f"{time.perf_counter() - t_all:.1f} s")
 
+    def _ws(self):
+        """This thread's workspace (made on its first use): threads never share scratch."""
+        try:
+            return self._tls.ws
+        except AttributeError:
+            ws = self._tls.ws = _Workspace(self._mod, self.n, len(self.model.body_names),
+                                           len(self._point_names))
+            return ws
+
     def _run(self, t, q, qd, p, u, level, alpha=50.0, beta=50.0):
+        ws = self._ws()
         y = np.concatenate((_f(q), _f(qd)))
-        return self._mod.evaluate(float(t), y, _f(p), _f(u), float(alpha), float(beta),
-                                  self._buf, level, self._dy)
+        status = self._mod.evaluate(float(t), y, _f(p), _f(u), float(alpha), float(beta),
+                                    ws.buf, level, ws.dy)
+        return ws, status
 
     # -- hooks -------------------------------------------------------------------------------
     def mass_matrix_and_forces(self, t, q, qd, p, u):
-        self._run(t, q, qd, p, u, 1)
-        return self._Mq.copy(), self._fq.copy()
+        ws, _ = self._run(t, q, qd, p, u, 1)
+        return ws.Mq.copy(), ws.fq.copy()
 
     def constraint_terms(self, t, q, qd, p, u):
-        self._run(t, q, qd, p, u, 0)
-        return (self._C.copy(), self._D.copy(), self._E.copy(), self._Ddot_qd.copy(),
-                self._Edot.copy())
+        ws, _ = self._run(t, q, qd, p, u, 0)
+        return ws.C.copy(), ws.D.copy(), ws.E.copy(), ws.Ddot_qd.copy(), ws.Edot.copy()
 
     def _outputs(self, q, p):
-        self._mod.outputs(_f(q), _f(p), self._pos, self._rot, self._pts, self._pot)
+        ws = self._ws()
+        self._mod.outputs(_f(q), _f(p), ws.pos, ws.rot, ws.pts, ws.pot)
+        return ws
 
     def body_positions(self, q, p):
-        self._outputs(q, p)
-        return self._pos.copy()
+        return self._outputs(q, p).pos.copy()
 
     def body_rotations(self, q, p):
-        self._outputs(q, p)
-        return self._rot.copy()
+        return self._outputs(q, p).rot.copy()
 
     def points(self, q, p):
-        self._outputs(q, p)
-        return dict(zip(self._point_names, self._pts.copy()))
+        return dict(zip(self._point_names, self._outputs(q, p).pts.copy()))
 
     def potential_energy(self, q, p):
-        self._outputs(q, p)
-        return float(self._pot[0])
+        return float(self._outputs(q, p).pot[0])
 
     # -- faster shared methods (same numbers as the base class) ------------------------------
     def accelerations(self, t, q, qd, p, u, alpha=50.0, beta=50.0):
-        if self._run(t, q, qd, p, u, 2, alpha, beta) == 1:
+        ws, status = self._run(t, q, qd, p, u, 2, alpha, beta)
+        if status == 1:
             raise np.linalg.LinAlgError("Singular matrix")
         n = self.n
-        return self._x[:n].copy(), self._x[n:].copy()
+        return ws.x[:n].copy(), ws.x[n:].copy()
 
     def rhs(self, t, y, p, u, alpha=50.0, beta=50.0):
         n2 = self._n2
         if len(y) != n2:
             raise ValueError(f"the state y must have {n2} entries, got {len(y)}")
         dy = np.empty(n2)
+        buf = self._ws().buf
         try:  # the fast path: float64 arrays and floats, as compiled
-            status = self._evaluate(t, y, p, u, alpha, beta, self._buf, 2, dy)
+            status = self._evaluate(t, y, p, u, alpha, beta, buf, 2, dy)
         except TypeError:  # anything else is converted (numba does not compile anew)
             status = self._mod.evaluate(float(t), _f(y), _f(p), _f(u), float(alpha),
-                                        float(beta), self._buf, 2, dy)
+                                        float(beta), buf, 2, dy)
         if status == 1:
             raise np.linalg.LinAlgError("Singular matrix")
         return dy
 
     def residuals(self, t, q, qd, p, u):
-        self._run(t, q, qd, p, u, 0)
-        return np.concatenate([self._C, self._D[self.mh:] @ _f(qd)])
+        ws, _ = self._run(t, q, qd, p, u, 0)
+        return np.concatenate([ws.C, ws.D[self.mh:] @ _f(qd)])
 
     def kinetic_energy(self, t, q, qd, p, u):
-        self._run(t, q, qd, p, u, 1)
+        ws, _ = self._run(t, q, qd, p, u, 1)
         qd = _f(qd)
-        return 0.5 * float(qd @ self._Mq @ qd)
+        return 0.5 * float(qd @ ws.Mq @ qd)
 
     def sample(self, t, q, qd, p, u, alpha=50.0, beta=50.0):
         """Everything a result stores about one state: one solve and one output evaluation.
@@ -855,30 +1078,35 @@ class NumbaBackend(Backend):
         """
         n = self.n
         qd = _f(qd)
-        status = self._run(t, q, qd, p, u, 2, alpha, beta)
-        lam = np.full(self.m, np.nan) if status == 1 else self._x[n:].copy()
-        residual = np.concatenate([self._C, self._D[self.mh:] @ qd])
-        kinetic = 0.5 * float(qd @ self._Mq @ qd)
+        ws, status = self._run(t, q, qd, p, u, 2, alpha, beta)
+        lam = np.full(self.m, np.nan) if status == 1 else ws.x[n:].copy()
+        residual = np.concatenate([ws.C, ws.D[self.mh:] @ qd])
+        kinetic = 0.5 * float(qd @ ws.Mq @ qd)
         self._outputs(q, p)
-        return {"lam": lam, "residual": residual, "energy": kinetic + float(self._pot[0]),
-                "positions": self._pos.copy(), "rotations": self._rot.copy(),
-                "points": dict(zip(self._point_names, self._pts.copy()))}
+        return {"lam": lam, "residual": residual, "energy": kinetic + float(ws.pot[0]),
+                "positions": ws.pos.copy(), "rotations": ws.rot.copy(),
+                "points": dict(zip(self._point_names, ws.pts.copy()))}
 
     # -- the compiled integrator -------------------------------------------------------------
     @staticmethod
     def integrate(be, sc, p, y0, t_grid, *, alpha, beta, rtol, atol, max_roll, liftoff_tolerance,
-                  method, say):
+                  method, say, max_steps=None, min_step=None):
         """Dormand-Prince 5(4) in machine code; the contract of ``simulate._integrate_scipy``.
 
         Only ``method="RK45"`` is compiled; other methods are handed to the
         scipy stepping loop. The run is done in ten chunks so that progress can
-        be reported between them (the chunks do not change the steps).
+        be reported between them (the chunks do not change the steps). Each
+        call has a scratch buffer of its own, so threads may share ``be``.
         """
-        from ..simulate import _integrate_scipy, fall_reasons
+        from ..simulate import (DEFAULT_MAX_STEPS, DEFAULT_MIN_STEP, _integrate_scipy,
+                                fall_reasons, guard_reason)
+        max_steps = DEFAULT_MAX_STEPS if max_steps is None else max_steps
+        min_step = DEFAULT_MIN_STEP if min_step is None else min_step
         if method != "RK45":
             return _integrate_scipy(be, sc, p, y0, t_grid, alpha=alpha, beta=beta, rtol=rtol,
                                     atol=atol, max_roll=max_roll,
-                                    liftoff_tolerance=liftoff_tolerance, method=method, say=say)
+                                    liftoff_tolerance=liftoff_tolerance, method=method, say=say,
+                                    max_steps=max_steps, min_step=min_step)
         wall0 = time.perf_counter()
         mod = be._mod
         n, m = be.n, be.m
@@ -897,13 +1125,14 @@ class NumbaBackend(Backend):
         out_t = np.zeros(len(t_grid) + 1)
         out_y = np.zeros((len(t_grid) + 1, 2 * n))
         out_y[0] = y
-        fstate = np.zeros(3)                                   # t, h_abs, t_fall
+        fstate = np.array([0.0, 0.0, 0.0, float(max_steps), float(min_step)])
+        # t, h_abs, t_fall, max_steps, h_min
         istate = np.array([1, 1, 0, 0, -1], dtype=np.int64)   # k_next, n_out, steps, rhs, event
         g_prev = np.ones(3)
         RK = _rk45_tables()
         args = (y, f, lam, fstate, istate, p, spec, float(alpha), float(beta), float(rtol),
                 float(atol), float(max_roll), tol, i_roll, t_grid, out_t, out_y, g_prev, *RK,
-                be._buf)
+                np.zeros(mod.buffer_size()))
 
         def finish(fell_at, reason):
             k = int(istate[1])
@@ -921,6 +1150,10 @@ class NumbaBackend(Backend):
             code = mod.dopri5(1, t_stop, t_end, *args)
             if code == 1:
                 return finish(float(fstate[2]), reasons[int(istate[4])])
+            if code in (5, 6):
+                reason = guard_reason("steps" if code == 5 else "step size", float(fstate[2]),
+                                      int(istate[2]), method, max_steps, min_step)
+                return finish(float(fstate[2]), reason)
             if code > 1:
                 return finish(float(fstate[2]), f"the integrator failed: {failures[code]}")
             say(f"[simulate {sc.name}] t = {fstate[0]:6.2f} s of {t_end:g} s "

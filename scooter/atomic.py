@@ -1,0 +1,114 @@
+"""Every output file written whole or not at all, and output paths checked before work starts.
+
+A writer never writes the target itself: it writes a temporary file in the
+same folder (so that the rename cannot cross file systems), and only when the
+writer has returned is the temporary renamed over the target with
+``os.replace``, which is atomic. A reader, or a run that is killed, a full
+disk or an exceeded file-size limit therefore leaves either the old file or
+the new one, and never a temporary behind.
+
+>>> import tempfile, pathlib
+>>> folder = pathlib.Path(tempfile.mkdtemp())
+>>> with atomic_path(folder / "x.txt") as tmp:
+...     _ = tmp.write_text("complete")
+>>> sorted(p.name for p in folder.iterdir())
+['x.txt']
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import secrets
+import tempfile
+from pathlib import Path
+
+__all__ = ["atomic_path", "write_bytes", "write_text", "check_output_path", "can_write",
+           "TEMP_MARK"]
+
+#: Part of every temporary name: ``.NAME.tmp-RANDOM.SUFFIX`` (hidden, same extension, so
+#: that writers choosing the format from the extension still do).
+TEMP_MARK = ".tmp-"
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_MODE = 0o666 & ~_umask()
+
+
+@contextlib.contextmanager
+def atomic_path(target):
+    """Yield a temporary path beside ``target``; rename it over ``target`` when the block ends.
+
+    If the block raises (or is interrupted), the temporary is removed and
+    ``target`` is untouched. The new file gets the usual permissions (0666
+    less the umask), not the temporary's.
+    """
+    target = Path(target)
+    tmp = target.with_name(f".{target.name}{TEMP_MARK}{secrets.token_hex(4)}{target.suffix}")
+    try:
+        yield tmp
+        if not tmp.exists():
+            raise OSError(f"the writer did not create {tmp}")
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.chmod(tmp, _MODE)
+        os.replace(tmp, target)
+    finally:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+
+
+def write_bytes(target, data: bytes) -> Path:
+    """``Path(target).write_bytes(data)``, atomically; returns the path."""
+    with atomic_path(target) as tmp:
+        tmp.write_bytes(data)
+    return Path(target)
+
+
+def write_text(target, text: str) -> Path:
+    """``Path(target).write_text(text)``, atomically; returns the path."""
+    return write_bytes(target, text.encode())
+
+
+def check_output_path(path, option: str, suffixes=None) -> Path:
+    """Check, before any work, that ``path`` can be written; ``ValueError`` with one line if not.
+
+    ``option`` names the option in the message (``--output``); ``suffixes`` lists
+    the allowed extensions (lower case, with the dot). Refused: a wrong
+    extension, a folder of that name, a missing parent folder, a parent that is
+    not a folder, a parent that is not writable, and an existing file that is
+    not a regular file.
+    """
+    p = Path(path)
+    if suffixes and not p.name.lower().endswith(tuple(suffixes)):
+        kinds = ", ".join(suffixes[:-1]) + " or " + suffixes[-1] if len(suffixes) > 1 \
+            else suffixes[0]
+        raise ValueError(f"{option} must name a {kinds} file, got {str(path)!r}")
+    if p.is_dir():
+        raise ValueError(f"{option}: {str(path)!r} is a folder, not a file")
+    if p.exists() and not p.is_file():
+        raise ValueError(f"{option}: {str(path)!r} exists and is not a regular file")
+    parent = p.parent
+    if not parent.exists():
+        raise ValueError(f"{option}: folder {str(parent)!r} does not exist")
+    if not parent.is_dir():
+        raise ValueError(f"{option}: {str(parent)!r} is not a folder")
+    if not can_write(parent):
+        raise ValueError(f"{option}: folder {str(parent)!r} is not writable")
+    return p
+
+
+def can_write(folder) -> bool:
+    """Whether a file can be created in ``folder``: tried, not guessed from permission bits.
+
+    (``os.access`` says yes to root on a read-only file system.)
+    """
+    try:
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError:
+        return False
+    return True
