@@ -78,7 +78,19 @@ def add_simulation_arguments(parser, scenario=True):
                              "as in the thesis)")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="change a physical parameter (names of the book's parameter table)")
+    parser.add_argument("--integrator", default="auto", metavar="NAME",
+                        help="auto (the backend's compiled Dormand-Prince, else scipy RK45), "
+                             "a scipy explicit method RK45, DOP853, RK23, or an implicit one "
+                             "for stiff cases: Radau, BDF")
+    parser.add_argument("--max-steps", type=int, default=None, metavar="N",
+                        help=f"step budget of the run (default {_default('DEFAULT_MAX_STEPS')})")
+    parser.add_argument("--min-step", type=float, default=None, metavar="SECONDS",
+                        help=f"shortest step allowed, s (default {_default('DEFAULT_MIN_STEP')})")
     parser.add_argument("--quiet", action="store_true", help="no progress messages")
+
+
+def _default(name):
+    return getattr(importlib.import_module("scooter.simulate"), name)
 
 
 def simulation_kwargs(args):
@@ -86,7 +98,8 @@ def simulation_kwargs(args):
     from .backends import DEFAULT_BACKEND, available_backends
     from .parameters import Parameters
     from .scenarios import scenario_names
-    from .simulate import DEFAULT_ATOL, DEFAULT_RTOL
+    from .simulate import (DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_MIN_STEP, DEFAULT_RTOL,
+                           METHODS)
     if getattr(args, "scenario", None) is not None and args.scenario not in scenario_names():
         raise UsageError(f"unknown scenario {args.scenario!r}; choose one of: "
                          f"{', '.join(scenario_names())}")
@@ -103,7 +116,22 @@ def simulation_kwargs(args):
         params = Parameters(**parse_set(args.set))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    return dict(scenario=args.scenario, backend=backend, params=params, t_end=args.t_end,
+    choice = getattr(args, "integrator", "auto")
+    if choice != "auto" and choice not in METHODS:
+        raise UsageError(f"unknown integrator {choice!r}; choose one of: auto, "
+                         f"{', '.join(METHODS)}")
+    integrator = dict(method="RK45", integrator="auto") if choice == "auto" else dict(
+        method=choice, integrator="scipy")
+    max_steps = getattr(args, "max_steps", None)
+    min_step = getattr(args, "min_step", None)
+    if max_steps is not None and max_steps < 1:
+        raise UsageError(f"--max-steps must be at least 1, got {max_steps}")
+    if min_step is not None and not (math.isfinite(min_step) and min_step > 0):
+        raise UsageError(f"--min-step must be a finite number > 0, got {min_step}")
+    integrator["max_steps"] = DEFAULT_MAX_STEPS if max_steps is None else max_steps
+    integrator["min_step"] = DEFAULT_MIN_STEP if min_step is None else min_step
+    return dict(**integrator, scenario=args.scenario, backend=backend, params=params,
+                t_end=args.t_end,
                 speed=args.speed, torque_slope=args.torque_slope, amplitude=args.amplitude,
                 omega=args.omega, alpha=args.alpha, beta=args.beta,
                 rtol=args.rtol if args.rtol is not None else DEFAULT_RTOL,

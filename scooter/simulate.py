@@ -45,9 +45,9 @@ DEFAULT_ATOL = 1e-9
 #: ``rtol``, and an ``atol`` far below any length (m), angle (rad) or speed of the model.
 MIN_RTOL = 100 * np.finfo(float).eps
 MIN_ATOL = 1e-15
-#: Step budget of a run (accepted steps) and the shortest step allowed (s). A
-#: thesis scenario takes 1 000 - 6 000 steps at the default tolerances.
-DEFAULT_MAX_STEPS = 100_000
+#: Step budget of a run (accepted steps) and the shortest step allowed (s). The
+#: thesis scenarios take 780 - 2 850 steps for 10 s at the default tolerances.
+DEFAULT_MAX_STEPS = 50_000
 DEFAULT_MIN_STEP = 1e-10
 _PHI2 = COORDINATES.index("phi2")
 
@@ -343,10 +343,12 @@ def _integrate_scipy(be, sc, p, y0, t_grid, *, alpha, beta, rtol, atol, max_roll
     stats = {"n_rhs": 0, "n_steps": 0}
     last = {}
 
+    implicit = method not in EXPLICIT_METHODS
+
     def fun(t, y):
         stats["n_rhs"] += 1
         qdd, lam = be.accelerations(t, y[:n], y[n:], p, sc.inputs(t), alpha, beta)
-        if not (np.all(np.isfinite(qdd)) and np.all(np.isfinite(lam))):
+        if not (np.all(np.isfinite(qdd)) and np.all(np.isfinite(lam))) and not implicit:
             raise _Fall("the accelerations became non-finite")
         last["t"], last["y"], last["lam"] = t, y, lam
         return np.concatenate([y[n:], qdd])
@@ -373,8 +375,11 @@ def _integrate_scipy(be, sc, p, y0, t_grid, *, alpha, beta, rtol, atol, max_roll
     next_report = report_every
     while fell_at is None and solver.status == "running":
         t_old = solver.t
+        # An implicit method's Newton iterations may try wild states; it rejects them
+        # itself (and the step-size guard stops a run that cannot go on).
+        mode = "ignore" if implicit else "raise"
         try:
-            with np.errstate(over="raise", invalid="raise", divide="raise"):
+            with np.errstate(over=mode, invalid=mode, divide=mode):
                 msg = solver.step()
         except (_Fall, np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
             fell_at, reason = t_old, f"the integrator failed: {exc}"

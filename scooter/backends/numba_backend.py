@@ -1150,7 +1150,11 @@ class NumbaBackend(Backend):
             code = mod.dopri5(1, t_stop, t_end, *args)
             if code == 1:
                 return finish(float(fstate[2]), reasons[int(istate[4])])
-            if code in (5, 6):
+            if code in (5, 6):  # stopped by a guard: the last accepted state ends the output
+                k = int(istate[1])
+                if out_t[k - 1] < fstate[0]:
+                    out_t[k], out_y[k] = fstate[0], y
+                    istate[1] += 1
                 reason = guard_reason("steps" if code == 5 else "step size", float(fstate[2]),
                                       int(istate[2]), method, max_steps, min_step)
                 return finish(float(fstate[2]), reason)
