@@ -2,10 +2,12 @@
 
 :func:`simulate` solves the initial conditions (chapter 7), then integrates
 ``y = [q; qd]`` with an explicit Runge-Kutta method of ``scipy.integrate``
-stepped one step at a time, so that a run that falls over ends cleanly: the
-deck roll passing ``max_roll``, a normal contact force vanishing (a wheel
-leaving the ground) or the integrator failing stops the run, and the result
-records when and why.
+(or an implicit one, ``Radau``/``BDF``, for stiff suspensions) stepped one step
+at a time, so that a run that falls over ends cleanly: the deck roll passing
+``max_roll``, a normal contact force vanishing (a wheel leaving the ground),
+the integrator failing or hitting a guard (step budget, minimum step), a body
+passing through the ground or a suspension beyond its travel
+(:func:`nonphysical_state`) stops the run, and the result records when and why.
 
 Sign convention of the multipliers: the reactions are ``-D^T lambda``, so the
 vertical contact forces on the wheels are ``N_front = -lambda[0]`` and
@@ -295,6 +297,13 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
         say(f"[simulate {sc.name}] stopped at t = {fell_at:.3f} s: {reason}")
     integrate_s = time.perf_counter() - wall0
     post = _post_process(be, sc, p, T, Y, alpha, beta)
+    bad = nonphysical_state(T, Y[:, :n], post["r"])
+    if bad is not None and (fell_at is None or T[bad[0]] <= fell_at):
+        k, reason = bad
+        fell_at = float(T[k])
+        T, Y = T[:k + 1], Y[:k + 1]
+        post = {key: value[:k + 1] for key, value in post.items()}
+        say(f"[simulate {sc.name}] not physical at t = {fell_at:.3f} s: {reason}")
     wall = time.perf_counter() - wall0
     meta = {
         "scenario": sc.name,
@@ -314,6 +323,48 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
     }
     return SimulationResult(scenario=sc, params=params, backend=be.name, t=T, q=Y[:, :n],
                             qd=Y[:, n:], fell_at=fell_at, fall_reason=reason, meta=meta, **post)
+
+
+#: Travel of the suspensions (book section 8.2): the front slider ``s43`` (m, along
+#: the stem, negative in compression) and the rear swing arm ``theta62`` (rad). The
+#: model has no end stops; MODEL.md gives none, so these are set well beyond what any
+#: thesis scenario uses (``|s43| <= 5.8 mm``, ``0 <= theta62 <= 0.15 rad``) and within
+#: what the geometry allows (the slider is 0.516 m long; the 0.115 m arm turning
+#: 0.35 rad lifts the rear wheel by about 40 mm).
+SUSPENSION_TRAVEL = {"s43": (-0.05, 0.05), "theta62": (-0.35, 0.35)}
+#: Bodies whose centre of mass must stay above the ground ``z = 0`` (names for messages).
+ABOVE_GROUND = {"2": "the deck", "3": "the stem", "5": "the front wheel centre",
+                "7": "the rear wheel centre", "8": "the rider"}
+
+
+def nonphysical_state(T, q, r):
+    """``(k, reason)`` for the first output sample ``k`` that is not physical, else None.
+
+    Checks every sample (``T (N)``, ``q (N, 17)``, CG positions ``r (N, 7, 3)``):
+    a body of :data:`ABOVE_GROUND` with its centre of mass below the ground, or
+    a suspension beyond :data:`SUSPENSION_TRAVEL`. The model itself knows of
+    neither (the contacts are bilateral, the springs linear), so a run can
+    otherwise go on with the deck under the road. Sampled on the output grid:
+    the fall time is that of the first sample where it is seen.
+    """
+    first = []
+    for name, (low, high) in SUSPENSION_TRAVEL.items():
+        v = q[:, COORDINATES.index(name)]
+        out = np.nonzero((v < low) | (v > high))[0]
+        if out.size:
+            k = int(out[0])
+            what = "front suspension" if name == "s43" else "rear suspension"
+            unit = "m" if name == "s43" else "rad"
+            first.append((k, f"the {what} went beyond its travel ({name} = {v[k]:.4g} {unit}, "
+                             f"travel {low:g} to {high:g} {unit})"))
+    for body, label in ABOVE_GROUND.items():
+        z = r[:, BODIES.index(body), 2]
+        out = np.nonzero(z < 0)[0]
+        if out.size:
+            k = int(out[0])
+            first.append((k, f"{label} passed through the ground (centre of mass "
+                             f"z = {z[k]:.3g} m)"))
+    return min(first, key=lambda item: item[0]) if first else None
 
 
 def fall_reasons(max_roll, liftoff_tolerance):

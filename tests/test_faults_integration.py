@@ -90,3 +90,34 @@ def test_cli_integrator_option(capsys):
                  "--integrator", "Radau", "--rtol", "1e-6", "--atol", "1e-5", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "completed without a fall" in out
+
+
+# -- 12.8: non-physical states are falls ---------------------------------------------------
+def test_no_front_spring_is_a_fall_not_a_success(model):  # noqa: F811
+    """k4 = 0: the fork collapses; before, the run 'completed' with the deck underground."""
+    r = simulate("constant-speed", params={"k4": 0.0}, model=model, progress=False)
+    assert r.fell and r.fell_at < 0.5
+    assert r.fall_reason.startswith("the front suspension went beyond its travel (s43 = -0.05")
+    assert r.t[-1] == r.fell_at and r.q.shape[0] == r.t.size == r.lam.shape[0]
+    assert abs(r["s43"][:-1]).max() <= 0.05 and r.r[:, :, 2].min() > 0
+    # the thesis scenarios stay well inside the travel
+    ok = simulate("rider-pitch", model=model, progress=False)
+    assert not ok.fell and abs(ok["s43"]).max() < 0.2 * 0.05
+    assert ok["theta62"].max() < 0.5 * 0.35
+
+
+def test_bodies_below_the_ground_are_detected():
+    from scooter.model import BODIES, COORDINATES
+    from scooter.simulate import nonphysical_state
+    T = np.linspace(0, 0.1, 11)
+    q = np.zeros((11, len(COORDINATES)))
+    r = np.ones((11, len(BODIES), 3))
+    assert nonphysical_state(T, q, r) is None
+    r[7:, BODIES.index("2"), 2] = -0.01               # the deck goes under at sample 7
+    r[9:, BODIES.index("8"), 2] = -0.2                # the rider later
+    k, reason = nonphysical_state(T, q, r)
+    assert k == 7 and reason.startswith("the deck passed through the ground")
+    q[4, COORDINATES.index("theta62")] = 0.4          # the rear arm earlier still
+    k, reason = nonphysical_state(T, q, r)
+    assert k == 4 and "rear suspension went beyond its travel" in reason
+    assert not math.isnan(T[k])
