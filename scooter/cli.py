@@ -177,13 +177,19 @@ def _cmd_simulate(args):
 def _cmd_cache(args):
     from . import cache
     if args.action == "clear":
-        n = cache.clear()
-        print(f"removed {n} entries from {cache.cache_dir()}")
-    else:
-        root = cache.cache_dir()
-        files = [f for f in root.rglob("*") if f.is_file()]
-        size = sum(f.stat().st_size for f in files)
-        print(f"{root}: {len(files)} files, {size / 1e6:.1f} MB")
+        try:
+            report = cache.clear(force=args.force)
+        except cache.NotACacheError as exc:
+            raise UsageError(str(exc)) from None
+        print("\n".join(report.lines()))
+        return 1 if report.failed else 0
+    root = cache.cache_dir()
+    if not root.is_dir():
+        raise UsageError(f"the cache path {root} is not a folder")
+    files = [f for e in root.iterdir() if cache.is_own_entry(e)
+             for f in ([e] if e.is_file() else e.rglob("*")) if f.is_file()]
+    size = sum(f.stat().st_size for f in files)
+    print(f"{root}: {len(files)} files, {size / 1e6:.1f} MB")
     return 0
 
 
@@ -210,6 +216,8 @@ def _build_parser(plugin=None):
     p.set_defaults(func=_cmd_simulate)
     p = sub.add_parser("cache", help="manage the on-disk cache")
     p.add_argument("action", choices=["clear", "info"])
+    p.add_argument("--force", action="store_true",
+                   help="clear a folder without the scooter marker (only scooter's entries go)")
     p.set_defaults(func=_cmd_cache)
     p = sub.add_parser("backends", help="list the registered backends")
     p.set_defaults(func=_cmd_backends)

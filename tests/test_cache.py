@@ -52,10 +52,10 @@ def test_corrupt_cache_file_is_rebuilt(tmp_cache, capsys):
 
 
 def test_atomic_write_leaves_no_temporary_files(tmp_cache):
-    cache.store("demo", "k" * 64, {"x": 1})
-    assert cache.load("demo", "k" * 64) == {"x": 1}
+    cache.store("demo", "a" * 64, {"x": 1})
+    assert cache.load("demo", "a" * 64) == {"x": 1}
     assert not list(tmp_cache.glob("*.tmp"))
-    assert cache.clear() >= 1 and not list(tmp_cache.iterdir())
+    assert len(cache.clear().removed) >= 1 and not list(tmp_cache.iterdir())
 
 
 def test_scooter_derivation_cached(tmp_cache):

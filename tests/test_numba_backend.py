@@ -220,7 +220,7 @@ def test_corrupt_generated_source_is_rebuilt_and_cache_clear_empties(model, tmp_
     path.write_text(text.replace("x0 = ", "x0 = 2*", 1))   # edited
     assert nb.ensure_module_file(model)
     assert path.read_text() == text
-    assert cache.clear() >= 1
+    assert len(cache.clear().removed) >= 1
     assert not any(tmp_path.iterdir())
 
 

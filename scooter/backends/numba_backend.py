@@ -31,6 +31,7 @@ call) and every compiled run its own, so one instance may be shared by threads.
 """
 from __future__ import annotations
 
+import errno
 import hashlib
 import importlib.util
 import inspect
@@ -643,6 +644,9 @@ def ensure_module_file(model, path=None, key=None, say=None) -> bool:
     key = key or module_key(model)
     path = Path(path) if path is not None else generated_module_path(model)
     say = say or (lambda msg: None)
+    if path.is_dir() or path.parent.is_file():
+        raise IsADirectoryError(errno.EISDIR, "an entry of the wrong kind is in the way",
+                                str(path if path.is_dir() else path.parent))
     if path.exists():
         if _checksum_ok(path):
             return False
@@ -663,6 +667,7 @@ def ensure_module_file(model, path=None, key=None, say=None) -> bool:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+    cache.mark(path.parent.parent)
     say(f"wrote {path} ({len(text.splitlines())} lines)")
     return True
 
@@ -911,7 +916,10 @@ class NumbaBackend(Backend):
                 not (path.parent / "__pycache__").exists()
                 or _writable(path.parent / "__pycache__")):
             discard_unverified(path)
-            return _import_path(path, name)
+            stuck = unverified_compiled(path)
+            if not stuck:
+                return _import_path(path, name)
+            problem = f"cannot remove {stuck[0]} (a folder in the way?)"
         if problem is None:
             if not unverified_compiled(path) and _entry_points_recorded(path):
                 print(f"scooter: cache folder {path.parent} is read-only: using its verified "
