@@ -17,13 +17,15 @@ the new one, and never a temporary behind.
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import secrets
 import tempfile
 from pathlib import Path
 
 __all__ = ["atomic_path", "write_bytes", "write_text", "check_output_path", "can_write",
-           "TEMP_MARK"]
+           "json_safe", "json_text", "TEMP_MARK"]
 
 #: Part of every temporary name: ``.NAME.tmp-RANDOM.SUFFIX`` (hidden, same extension, so
 #: that writers choosing the format from the extension still do).
@@ -112,3 +114,25 @@ def can_write(folder) -> bool:
     except OSError:
         return False
     return True
+
+
+def json_safe(obj):
+    """``obj`` with every non-finite float made valid JSON: NaN -> None, +-inf -> "inf"/"-inf".
+
+    >>> json_safe({"a": float("nan"), "b": [1.0, float("-inf")]})
+    {'a': None, 'b': [1.0, '-inf']}
+    """
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if hasattr(obj, "item") and callable(obj.item) and getattr(obj, "ndim", None) == 0:
+        return json_safe(obj.item())                     # numpy scalars
+    return obj
+
+
+def json_text(obj, **kwargs) -> str:
+    """``json.dumps`` of :func:`json_safe` (``obj``): strict JSON, never ``NaN`` or ``Infinity``."""
+    return json.dumps(json_safe(obj), allow_nan=False, **kwargs)

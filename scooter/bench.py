@@ -271,7 +271,7 @@ def run(args) -> int:
     data["command"] = _command_line(args)
     print(format_table(data))
     if args.json:
-        from .atomic import write_text
-        write_text(args.json, json.dumps(data, indent=2) + "\n")
+        from .atomic import json_text, write_text
+        write_text(args.json, json_text(data, indent=2) + "\n")
         print(f"wrote {args.json}")
     return 0

@@ -9,7 +9,8 @@ Commands
 ``stability``          eigenvalues versus speed (module :mod:`scooter.stability`)
 
 Exit status: 0 on success (a detected fall is a success), 2 with a one-line
-message on bad input.
+message on bad input, 1 when an output cannot be written, 130 on Ctrl-C
+(every output is written atomically, so an interrupted run leaves none half-written).
 """
 from __future__ import annotations
 
@@ -250,6 +251,9 @@ def main(argv=None) -> int:
     except OSError as exc:  # e.g. an output that could not be written (disk full, size limit)
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # Ctrl-C: one line; outputs are atomic, so none is half-written
+        print("interrupted (Ctrl-C)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

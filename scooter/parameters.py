@@ -20,6 +20,7 @@ ValueError: parameter RR must be > 0 (a radius, m), got -1.0
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
@@ -114,10 +115,11 @@ class Parameters:
             if key not in PARAMETER_INFO:
                 raise ValueError(f"unknown parameter {name!r}; known parameters: "
                                  f"{', '.join(PARAMETER_NAMES)}")
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"parameter {key} must be a number, got {value!r}") from None
+            # a real number, Python's or numpy's; not a bool (True is no mass), not text
+            if not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"parameter {key} must be a number (real, not a bool), "
+                                 f"got {value!r}")
+            value = float(value)
             given[key] = value
         values = {k: given.get(k, v[0]) for k, v in _PRIMARY.items()}
         for k, (rule, *_rest) in _DERIVED.items():

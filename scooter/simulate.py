@@ -28,7 +28,7 @@ import scipy
 from scipy.integrate import BDF, DOP853, RK23, RK45, Radau
 from scipy.optimize import brentq
 
-from .atomic import atomic_path
+from .atomic import atomic_path, json_text
 from .backends import DEFAULT_BACKEND, get_backend
 from .initial import scooter_initial_state
 from .model import BODIES, CONSTRAINTS, COORDINATES, scooter_model
@@ -51,6 +51,9 @@ MIN_ATOL = 1e-15
 #: thesis scenarios take 780 - 2 850 steps for 10 s at the default tolerances.
 DEFAULT_MAX_STEPS = 50_000
 DEFAULT_MIN_STEP = 1e-10
+#: Largest Baumgarte coefficient accepted (1/s): far beyond any use (the thesis
+#: takes 50), small enough that ``beta^2`` and ``2 alpha`` cannot overflow.
+MAX_BAUMGARTE = 1e6
 _PHI2 = COORDINATES.index("phi2")
 
 
@@ -123,7 +126,7 @@ class SimulationResult:
             path, t=self.t, q=self.q, qd=self.qd, lam=self.lam, residual=self.residual,
             energy=self.energy, r=self.r, contact=self.contact, rotations=self.rotations,
             coordinates=np.array(COORDINATES), constraints=np.array(CONSTRAINTS),
-            meta=json.dumps(self.meta))
+            meta=json_text(self.meta))
 
     def summary(self) -> str:
         """A one-screen text summary of the run."""
@@ -254,8 +257,8 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
         params = Parameters(**params)
     elif not isinstance(params, Parameters):
         raise ValueError(f"params must be a Parameters object or a dict, got {type(params).__name__}")
-    _check_positive("alpha", alpha, allow_zero=True)
-    _check_positive("beta", beta, allow_zero=True)
+    _check_positive("alpha", alpha, upper=MAX_BAUMGARTE, allow_zero=True)
+    _check_positive("beta", beta, upper=MAX_BAUMGARTE, allow_zero=True)
     _check_positive("rtol", rtol, upper=0.1, lower=MIN_RTOL)
     _check_positive("atol", atol, upper=1.0, lower=MIN_ATOL)
     _check_positive("max_roll", max_roll, upper=math.pi / 2)

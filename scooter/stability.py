@@ -565,11 +565,11 @@ class StabilityResult:
 
     def save_npz(self, path):
         """Write ``speeds, eigenvalues, modes, mode_names, meta`` (JSON) to ``path``."""
-        from .atomic import atomic_path
+        from .atomic import atomic_path, json_text
         with atomic_path(path) as tmp:
             np.savez_compressed(tmp, speeds=self.speeds, eigenvalues=self.eigenvalues,
                                 modes=np.array(self.modes),
-                                meta=json.dumps(self.meta))
+                                meta=json_text(self.meta))
 
     def summary(self):
         """A few lines of text: critical speeds and stable ranges."""
@@ -868,7 +868,7 @@ def parse_speeds(text):
             if len(parts) != 3:
                 raise ValueError
             a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
-            if n < 1 or b < a:
+            if n < 1 or b < a or not (math.isfinite(a) and math.isfinite(b)):
                 raise ValueError
             speeds = np.linspace(a, b, n)
         else:
@@ -914,8 +914,8 @@ def run(args) -> int:
                 raise UsageError(f"--set {name}: {value!r} is not a number") from None
     try:
         result = eigenvalues_vs_speed(args.model, speeds, changes, progress=not args.quiet)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    except (ValueError, RuntimeError) as exc:  # e.g. no upright equilibrium (--set k4=0)
+        raise UsageError(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
     print(result.summary())
     result.save_npz(args.output)
     print(f"wrote {args.output}")
