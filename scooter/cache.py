@@ -217,7 +217,10 @@ def _remove_module_folder(folder: Path, report: ClearReport) -> bool:
     except OSError as exc:
         left = [str(p.relative_to(folder)) for p in folder.rglob("*")]
         own = any(_own_in_module_folder(folder, folder / p.split("/")[0]) for p in left)
-        why = _reason(exc) if exc.errno != errno.ENOTEMPTY or own else             "holds files scooter did not write"
+        if exc.errno == errno.ENOTEMPTY and not own:
+            why = "holds files scooter did not write"
+        else:
+            why = _reason(exc)
         report.failed.append((folder.name, why + (f" ({len(left)} entries left)" if left else "")))
         return False
     return True

@@ -1,4 +1,4 @@
-"""Issue 12.2: threads sharing one backend, an explorer or a Dask worker give the sequential numbers.
+"""Issue 12.2: threads sharing a backend, an explorer or a Dask worker match sequential runs.
 
 Before, the numba backend kept one scratch buffer per instance: three threads
 simulating at once read each other's multipliers (off by hundreds of N) and
@@ -32,10 +32,15 @@ def _in_threads(fn, args):
             errors.append(exc)
 
     threads = [threading.Thread(target=work, args=(k,)) for k in range(len(args))]
-    for th in threads:
-        th.start()
-    for th in threads:
-        th.join()
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)        # switch threads as often as possible: races show up
+    try:
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+    finally:
+        sys.setswitchinterval(interval)
     assert not errors, errors
     return out
 

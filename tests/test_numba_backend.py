@@ -259,27 +259,47 @@ def test_fresh_process_loads_caches_and_survives_a_corrupt_numba_cache(model, nu
     assert "compiled evaluate" not in proc.stderr     # the rest came from the cache
 
 
+def _garble_machine_code(path: Path, fill: bytes) -> None:
+    """Overwrite the executable sections of the ELF object inside a numba ``.nbc`` file.
+
+    Before issue 12.1 was fixed, zeros there made the next run die of SIGSEGV and
+    0xff bytes of SIGILL (the pickle around the code stays readable).
+    """
+    import struct
+    blob = bytearray(path.read_bytes())
+    i = blob.find(b"\x7fELF")
+    assert i >= 0
+    shoff = struct.unpack_from("<Q", blob, i + 0x28)[0]
+    shentsize, shnum = struct.unpack_from("<HH", blob, i + 0x3A)
+    garbled = 0
+    for k in range(shnum):
+        _name, _kind, flags, _addr, off, size = struct.unpack_from(
+            "<IIQQQQ", blob, i + shoff + k * shentsize)
+        if flags & 0x4 and size:                       # SHF_EXECINSTR: machine code
+            blob[i + off:i + off + size] = fill * size
+            garbled += size
+    assert garbled
+    path.write_bytes(bytes(blob))
+
+
 def test_damaged_machine_code_is_never_loaded(model, numba_backend, tmp_path):
-    """Zeros in the middle of a compiled file (issue 12.1: SIGSEGV in every later run)."""
+    """Machine code overwritten with zeros (issue 12.1: SIGSEGV in every later run)."""
     folder = _copy_cache(cache.cache_dir(), tmp_path / "cache", model)
     module = folder / nb.generated_module_path(model).name
     assert not nb.unverified_compiled(module)          # the copy is what was recorded
-    for name in ("evaluate", "buffer_size"):
-        (data,) = (folder / "__pycache__").glob(f"*.{name}-*.nbc")
-        blob = bytearray(data.read_bytes())
-        third = len(blob) // 3
-        blob[third:2 * third] = bytes(third)
-        data.write_bytes(bytes(blob))
+    (ev,) = (folder / "__pycache__").glob("*.evaluate-*.nbc")
+    (bs,) = (folder / "__pycache__").glob("*.buffer_size-*.nbc")
+    _garble_machine_code(ev, b"\xff")
+    _garble_machine_code(bs, b"\x00")
     bad = nb.unverified_compiled(module)
     assert sorted(nb._function_of(module, f) for f in bad) == ["buffer_size", "evaluate"]
     # evaluate's recompilation is the slow one: in the subprocess only buffer_size is damaged
-    (ev,) = (folder / "__pycache__").glob("*.evaluate-*.nbc")
     ev.write_bytes((numba_backend.module_path.parent / "__pycache__" / ev.name).read_bytes())
     env = dict(os.environ, SCOOTER_CACHE_DIR=str(tmp_path / "cache"))
     cmd = [sys.executable, "-m", "scooter", "simulate", "constant-speed", "--t-end", "0.05",
            "--quiet"]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.returncode == 0, (proc.returncode, proc.stderr[-2000:])   # not -11 (SIGSEGV)
     lines = [ln for ln in proc.stderr.splitlines() if "checksum" in ln]
     assert len(lines) == 1 and "buffer_size" in lines[0] and "evaluate" not in lines[0]
     assert "completed without a fall" in proc.stdout
