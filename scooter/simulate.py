@@ -15,7 +15,6 @@ vertical contact forces on the wheels are ``N_front = -lambda[0]`` and
 """
 from __future__ import annotations
 
-import json
 import math
 import numbers
 import platform

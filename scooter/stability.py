@@ -41,7 +41,6 @@ True
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
