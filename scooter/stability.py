@@ -46,7 +46,6 @@ True
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -624,17 +623,11 @@ class StabilityResult:
     def save_npz(self, path):
         """Write ``speeds`` (N), ``eigenvalues`` (N, k), ``modes`` (N, k names), ``columns``
         (k names at standstill) and ``meta`` (JSON) to ``path``, via a temporary file."""
-        import os
-        path = str(path)
-        tmp = f"{path[:-4]}.tmp{os.getpid()}.npz"
-        try:
+        from .atomic import atomic_path, json_text
+        with atomic_path(path) as tmp:
             np.savez_compressed(tmp, speeds=self.speeds, eigenvalues=self.eigenvalues,
                                 modes=np.asarray(self.names, dtype=str),
-                                columns=np.array(self.modes), meta=json.dumps(self.meta))
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+                                columns=np.array(self.modes), meta=json_text(self.meta))
 
     def summary(self):
         """A few lines of text: critical speeds and stable ranges."""
@@ -1124,7 +1117,7 @@ def parse_speeds(text):
             if len(parts) != 3:
                 raise ValueError
             a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
-            if n < 1 or b < a:
+            if n < 1 or b < a or not (math.isfinite(a) and math.isfinite(b)):
                 raise ValueError
             speeds = np.linspace(a, b, n)
         else:
@@ -1153,11 +1146,8 @@ def add_arguments(parser):
 
 def run(args) -> int:
     """Run the ``stability`` command: eigenvalues, critical speeds, ``.npz`` and plot."""
-    from .cli import UsageError, parse_set
-    if not args.output.endswith(".npz"):
-        raise UsageError(f"--output must name a .npz file, got {args.output!r}")
-    if args.plot and not args.plot.lower().endswith((".png", ".pdf", ".svg")):
-        raise UsageError(f"--plot must name a .png, .pdf or .svg file, got {args.plot!r}")
+    from .cli import UsageError, check_outputs, parse_set
+    check_outputs(output=(args.output, (".npz",)), plot=(args.plot, (".png", ".pdf", ".svg")))
     speeds = parse_speeds(args.speeds)
     if args.model == "scooter":
         changes = parse_set(args.set)
@@ -1173,8 +1163,8 @@ def run(args) -> int:
                 raise UsageError(f"--set {name}: {value!r} is not a number") from None
     try:
         result = eigenvalues_vs_speed(args.model, speeds, changes, progress=not args.quiet)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    except (ValueError, RuntimeError) as exc:  # e.g. no upright equilibrium (--set k4=0)
+        raise UsageError(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
     print(result.summary())
     result.save_npz(args.output)
     print(f"wrote {args.output}")
@@ -1186,7 +1176,9 @@ def run(args) -> int:
         plot_eigenvalues(result, axes[0], ylim=_default_ylim(result))
         plot_root_locus(result, axes[1])
         fig.tight_layout()
-        fig.savefig(args.plot, dpi=110)
+        from .atomic import atomic_path
+        with atomic_path(args.plot) as tmp:
+            fig.savefig(tmp, dpi=110)
         plt.close(fig)
         print(f"wrote {args.plot}")
     return 0
