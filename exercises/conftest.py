@@ -3,15 +3,20 @@
 What it adds to pytest
 ----------------------
 1. ``@pytest.mark.points(n)``: what a grader test is worth (every grader test must carry one).
-2. A time limit on every test (pytest-timeout): a test without its own ``@pytest.mark.timeout``
-   gets ``--exercise-timeout`` seconds (env ``EXERCISES_TIMEOUT``, default 20), so an endless loop
-   costs that test only.
-3. ``--target student|solutions|DIR`` (env ``EXERCISES_TARGET``, default ``student``): which
+2. A time limit on the student's code in every test, enforced from outside by killing the child
+   process that runs it (``graders/_sandbox.py``): ``--exercise-timeout`` seconds (env
+   ``EXERCISES_TIMEOUT``, default 20), or the test's ``@pytest.mark.timeout(s)``. An endless loop
+   costs that test only, and each exercise has a total budget (``EXERCISES_BUDGET``, 90 s).
+3. ``@pytest.mark.hidden``: a hidden test (every test of a ``test_exNN_*_hidden.py`` file must carry
+   it, through ``pytestmark``). Hidden files are left out of the handout; in ``results.json`` their
+   tests have Gradescope visibility ``after_published``.
+4. ``--target student|solutions|DIR`` (env ``EXERCISES_TARGET``, default ``student``): which
    exercise files the graders load (the student release in ``exercises/``, the solutions, or any
    folder holding ``exNN_*.py`` files).
-4. At the end: a feedback list for the failed tests, a per-exercise score table and the total,
+5. At the end: a feedback list for the failed tests, a per-exercise score table and the total,
    and a Gradescope-compatible ``results.json`` at ``--results PATH`` (env ``EXERCISES_RESULTS``,
-   default ``results.json`` in pytest's rootdir: the repository root, which git ignores).
+   default ``results.json`` in pytest's rootdir: the repository root, which git ignores). A stale
+   file is removed when the run starts; the new one is written to a temporary name and renamed.
 """
 import json
 import os
@@ -45,6 +50,7 @@ def pytest_addoption(parser):
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "points(n): points a grader test is worth")
+    config.addinivalue_line("markers", "hidden: a hidden grader test (not in the handout)")
     if config.pluginmanager.has_plugin("exercise-scoreboard"):
         return  # a second copy of this plugin (e.g. a handout graded inside the repository)
     target = config.getoption("--target") or os.environ.get("EXERCISES_TARGET") or "student"
@@ -56,6 +62,10 @@ def pytest_configure(config):
         timeout = float(os.environ.get("EXERCISES_TIMEOUT", DEFAULT_TIMEOUT))
     results = config.getoption("--results") or os.environ.get("EXERCISES_RESULTS")
     results = Path(results) if results else Path(config.rootpath) / "results.json"
+    try:
+        results.unlink()  # never leave the previous run's file behind
+    except FileNotFoundError:
+        pass
     config._scoreboard = Scoreboard(path, timeout, results)
     config.pluginmanager.register(config._scoreboard, "exercise-scoreboard")
 
@@ -85,11 +95,16 @@ class Scoreboard:
             marker = item.get_closest_marker("points")
             if marker is None or not marker.args:
                 raise pytest.UsageError(f"grader test {item.nodeid} has no @pytest.mark.points(n)")
-            if item.get_closest_marker("timeout") is None:
-                item.add_marker(pytest.mark.timeout(self.timeout))
-            limit = item.get_closest_marker("timeout").args[0]
+            timeout = item.get_closest_marker("timeout")
+            limit = timeout.args[0] if timeout is not None and timeout.args else self.timeout
             doc = (getattr(item.function, "__doc__", None) or "").strip().splitlines()
-            exercise_name = Path(str(item.path)).stem.removeprefix("test_")
+            stem = Path(str(item.path)).stem
+            hidden = item.get_closest_marker("hidden") is not None
+            if stem.endswith("_hidden") != hidden:
+                raise pytest.UsageError(
+                    f"grader test {item.nodeid}: tests of a *_hidden.py file, and only those, carry "
+                    "@pytest.mark.hidden (the handout leaves those files out)")
+            exercise_name = stem.removeprefix("test_").removesuffix("_hidden")
             self.tests[item.nodeid] = {
                 "exercise": exercise_name,
                 "test": item.name,
@@ -99,9 +114,27 @@ class Scoreboard:
                 "passed": None,
                 "output": "not run",
                 "timeout": float(limit),
+                "hidden": hidden,
             }
 
-    # running: one record per test, failed if any phase failed
+    # running: the student's code gets the test's time limit; one child per exercise at a time
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_call(self, item):
+        record = self.tests.get(item.nodeid)
+        if record is not None:
+            _grading.start_test(record["timeout"])
+        yield
+
+    def pytest_runtest_teardown(self, item, nextitem):
+        record = self.tests.get(item.nodeid)
+        following = self.tests.get(nextitem.nodeid) if nextitem is not None else None
+        if record is not None and (following is None or following["exercise"] != record["exercise"]):
+            _grading.stop_children()
+
+    def pytest_sessionfinish(self, session):
+        _grading.stop_children()
+
+    # one record per test, failed if any phase failed
     @pytest.hookimpl(hookwrapper=True)
     def pytest_runtest_makereport(self, item, call):
         outcome = yield
@@ -120,7 +153,7 @@ class Scoreboard:
             return
         if report.failed:
             record["passed"] = False
-            record["output"] = getattr(report, "feedback", None) or "failed"
+            record["output"] = _truncate(getattr(report, "feedback", None) or "failed")
         elif report.skipped and record["passed"] is None:
             record["passed"] = False
             reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
@@ -188,7 +221,7 @@ class Scoreboard:
                 "status": "passed" if r["passed"] else "failed",
                 "output": r["output"],
                 "tags": [r["exercise"], r["test"]],
-                "visibility": "visible",
+                "visibility": "after_published" if r["hidden"] else "visible",
             })
         total = sum(t["score"] for t in tests)
         max_total = sum(t["max_score"] for t in tests)
@@ -200,7 +233,23 @@ class Scoreboard:
             "stdout_visibility": "visible",
             "tests": tests,
         }
-        path = self.results_path
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(results, indent=2) + "\n")
-        return path
+        return write_json_atomically(self.results_path, results)
+
+
+MAX_OUTPUT = 1500
+
+
+def _truncate(text, limit=MAX_OUTPUT):
+    """Feedback of at most ``limit`` characters (a submission controls its exception messages)."""
+    text = str(text)
+    return text if len(text) <= limit else text[:limit] + f" ... [{len(text) - limit} characters cut]"
+
+
+def write_json_atomically(path, data):
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, path)
+    return path
