@@ -21,8 +21,8 @@ angular velocity are linear in the speeds:
 
 .. math::
 
-   \dot r_8 = H_8(q)\,\dot q, \qquad \bar\omega_8 = G_8(q)\,\dot q,
-   \qquad H_8 = \partial r_8 / \partial q, \qquad G_8 = \partial \bar\omega_8 / \partial \dot q .
+   \dot r_8 = H_8(q)\,\dot q, \qquad \omega_8 = G_8(q)\,\dot q,
+   \qquad H_8 = \partial r_8 / \partial q, \qquad G_8 = \partial \omega_8 / \partial \dot q .
 
 Column :math:`j` of :math:`G_8` is the vector of the skew matrix
 :math:`A_8^T\,\partial A_8/\partial q_j` (see exercise 2).

@@ -8,20 +8,25 @@ relative angle of bar 2, :math:`q = (\theta_1, \theta_2)` (rad), both about y:
 
 .. math::
 
-   A_1 = R_y(\theta_1), \quad A_2 = A_1 R_y(\theta_2), \quad
-   r_1 = A_1 (0, 0, -l_1/2), \quad r_2 = A_1 (0, 0, -l_1) + A_2 (0, 0, -l_2/2).
+   \begin{aligned}
+   A_1 &= R_y(\theta_1), & r_1 &= A_1 (0, 0, -l_1/2),\\
+   A_2 &= A_1 R_y(\theta_2), & r_2 &= A_1 (0, 0, -l_1) + A_2 (0, 0, -l_2/2).
+   \end{aligned}
 
 The Newton-Euler equations of both bodies are stacked and projected on the coordinates:
 
 .. math::
 
-   L = \begin{bmatrix} H_1 \\ H_2 \\ G_1 \\ G_2 \end{bmatrix} \;(12\times 2), \qquad
-   \hat M = \mathrm{blockdiag}(m_1 I_3,\; m_2 I_3,\; \bar I_1,\; \bar I_2) \;(12\times 12),
-   \qquad M = L^T \hat M L \;(2\times 2)
+   \begin{aligned}
+   L &= \begin{bmatrix} H_1 \\ H_2 \\ G_1 \\ G_2 \end{bmatrix} &&(12\times 2),\\
+   \hat M &= \mathrm{blockdiag}(m_1 I_3,\; m_2 I_3,\; I_1,\; I_2) &&(12\times 12),\\
+   M &= L^T \hat M L &&(2\times 2)
+   \end{aligned}
 
-with :math:`H_i = \partial r_i/\partial q` (m/rad), :math:`G_i = \partial\bar\omega_i/\partial\dot q`
-(local components) and the local inertia tensors :math:`\bar I_i` (kg m^2, (3, 3)). The order of
-the blocks in :math:`\hat M` must match the order of the rows of :math:`L`.
+with :math:`H_i = \partial r_i/\partial q` (m/rad), :math:`G_i = \partial\omega_i/\partial\dot q`
+(local components) and the local inertia tensors :math:`I_i` (kg m^2, (3, 3)). The blocks may
+come in another order than the one above, provided :math:`\hat M` and :math:`L` use the same one
+(the product :math:`M` is then the same).
 
 Tasks
 -----
@@ -61,5 +66,5 @@ def L_matrix(q, l1, l2):
 def reduced_mass_matrix(q, m1, m2, I1, I2, l1, l2):
     """M = L^T Mhat L, shape (2, 2)."""
     # TODO: your code here.
-    # HINT: L = L_matrix(q, l1, l2); return L.T @ Mhat(m1, m2, I1, I2) @ L.
-    raise NotImplementedError('reduced_mass_matrix() is not implemented yet. Hint: L = L_matrix(q, l1, l2); return L.T @ Mhat(m1, m2, I1, I2) @ L.')
+    # HINT: reuse your two functions: M is the projection of Mhat on the coordinates (statement).
+    raise NotImplementedError('reduced_mass_matrix() is not implemented yet. Hint: reuse your two functions: M is the projection of Mhat on the coordinates (statement).')

@@ -21,10 +21,10 @@ the contact (zero when it rolls without slipping) is
 
 .. math::
 
-   v_P = \dot r + A(\bar\omega \times \bar r), \qquad
+   v_P = \dot r + A(\omega \times \bar r), \qquad
    \bar r = ((R + e\cos\eta)\cos\xi,\; e\sin\eta,\; -(R + e\cos\eta)\sin\xi)
 
-with :math:`\bar\omega` the wheel's local angular velocity.
+with :math:`\omega` the wheel's local angular velocity.
 
 Tasks
 -----

@@ -12,18 +12,20 @@ marked::
 
 The student release ``exercises/exNN_topic.py`` is the same file with every region replaced by a
 stub that keeps the ``# HINT:`` lines and raises ``NotImplementedError`` with the hint in the
-message. A region at module level (helper code of the solution) is removed without a stub. ``exercises/statements.md`` collects the module docstrings (the statements) for the book.
+message; ``exercises/notebooks/exNN_topic.ipynb`` is the same exercise as a notebook (statement,
+code cell with the stubs, a cell tagged ``check`` that runs the visible tests). A region at module level (helper code of the solution) is removed without a stub. ``exercises/statements.md`` collects the module docstrings (the statements) for the book.
 
 Usage::
 
     python exercises/release.py            # (re)write the student release and statements.md
     python exercises/release.py --check    # exit 1 if they are not up to date with the solutions
-    python exercises/release.py --handout DIR   # a course handout without the solutions
+    python exercises/release.py --handout DIR   # a handout without solutions or hidden tests
 
 The generator is idempotent: running it twice changes nothing.
 """
 import argparse
 import ast
+import json
 import re
 import shutil
 import sys
@@ -31,6 +33,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SOLUTIONS = HERE / "solutions"
+NOTEBOOKS = HERE / "notebooks"
 PATTERN = "ex[0-9][0-9]_*.py"
 
 BEGIN = re.compile(r"^(?P<indent>\s*)# BEGIN SOLUTION\s*$")
@@ -147,12 +150,62 @@ def _rst_to_myst(text):
     return re.sub(r"\n{3,}", "\n\n", "\n".join(out)).strip()
 
 
+CHECK_CELL = """\
+# Check your work against the visible tests: SAVE THE NOTEBOOK FIRST (Ctrl-S), then run this cell.
+# (This cell is not part of your answer: the graders leave it out.)
+import subprocess, sys, tempfile
+from pathlib import Path
+here = Path.cwd()
+graders = next(p / sub for p in (here, *here.parents) for sub in ("graders", "exercises/graders")
+               if (p / sub / "test_{name}.py").is_file())
+subprocess.run([sys.executable, "-m", "pytest", str(graders / "test_{name}.py"), "-q", "--tb=no",
+                "-rN", "-p", "no:cacheprovider", f"--target={{here}}",
+                f"--results={{Path(tempfile.mkdtemp()) / 'results.json'}}"])
+"""
+
+
+def notebook_source(path):
+    """The student notebook of one solution file: statement, code with stubs, a check cell (JSON)."""
+    text = student_source(path.read_text(), path.name)
+    tree = ast.parse(text)
+    doc = ast.get_docstring(tree) or ""
+    title, _, body = doc.partition("\n")
+    # the code: everything after the module docstring (and without the generated header comment)
+    code_start = tree.body[1].lineno - 1 if ast.get_docstring(tree) else 0
+    lines = text.splitlines()[code_start:]
+    while lines and not lines[0].strip():
+        lines.pop(0)
+    code = "\n".join(lines).strip() + "\n"
+    name = path.stem
+    markdown = (f"# {title.strip().rstrip('.')}\n\n" + _rst_to_myst(body.strip()) + "\n\n"
+                f"Complete the functions in the next cell (the notebook version of `{path.name}`; "
+                "the graders accept either), keeping their names and arguments.")
+    cells = [
+        {"cell_type": "markdown", "id": f"{name}-statement", "metadata": {}, "source": markdown},
+        {"cell_type": "code", "id": f"{name}-code", "metadata": {}, "execution_count": None,
+         "outputs": [], "source": code.rstrip("\n")},
+        {"cell_type": "markdown", "id": f"{name}-try", "metadata": {}, "source":
+         "Try your functions here (add cells as you like; every code cell except the check cell "
+         "below is part of your answer, so keep them free of long computations)."},
+        {"cell_type": "code", "id": f"{name}-check", "metadata": {"tags": ["check"]},
+         "execution_count": None, "outputs": [], "source": CHECK_CELL.format(name=name).rstrip("\n")},
+    ]
+    for cell in cells:  # nbformat's on-disk form: source as a list of lines
+        cell["source"] = cell["source"].splitlines(keepends=True)
+    nb = {"cells": cells,
+          "metadata": {"kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"},
+                       "language_info": {"name": "python"}},
+          "nbformat": 4, "nbformat_minor": 5}
+    return json.dumps(nb, indent=1, ensure_ascii=False) + "\n"
+
+
 def outputs():
-    """Mapping output path -> generated text for the whole release."""
+    """Mapping output path -> generated text for the whole release (modules, notebooks, statements)."""
     solutions = sorted(SOLUTIONS.glob(PATTERN))
     if not solutions:
         raise ReleaseError(f"no {PATTERN} files in {SOLUTIONS}")
     result = {HERE / path.name: student_source(path.read_text(), path.name) for path in solutions}
+    result.update({NOTEBOOKS / f"{path.stem}.ipynb": notebook_source(path) for path in solutions})
     result[HERE / "statements.md"] = statements_markdown(solutions)
     return result
 
@@ -161,7 +214,7 @@ def stale_files():
     """Release files that differ from what the solutions generate (or should not be there)."""
     wanted = outputs()
     stale = [p for p, text in wanted.items() if not p.is_file() or p.read_text() != text]
-    extra = [p for p in HERE.glob(PATTERN) if p not in wanted]
+    extra = [p for p in [*HERE.glob(PATTERN), *NOTEBOOKS.glob("ex[0-9][0-9]_*.ipynb")] if p not in wanted]
     return stale, extra
 
 
@@ -169,6 +222,7 @@ def write_release():
     changed = []
     for path, text in outputs().items():
         if not path.is_file() or path.read_text() != text:
+            path.parent.mkdir(exist_ok=True)
             path.write_text(text)
             changed.append(path)
     wanted = outputs()
@@ -176,21 +230,30 @@ def write_release():
         if path not in wanted and path.read_text().startswith(HEADER.split("{")[0]):
             path.unlink()  # a generated file whose solution was removed
             changed.append(path)
+    for path in NOTEBOOKS.glob("ex[0-9][0-9]_*.ipynb"):
+        if path not in wanted:
+            path.unlink()  # a generated notebook whose solution was removed
+            changed.append(path)
     return changed
 
 
 def write_handout(target):
-    """Copy what a course hands out (release, graders, plugin, README), without the solutions."""
+    """Copy what a course hands out (modules, notebooks, visible graders, plugin, README).
+
+    Neither the solutions nor the hidden graders (``graders/*_hidden.py``) are copied.
+    """
     target = Path(target)
     if target.exists() and any(target.iterdir()):
         raise ReleaseError(f"{target} exists and is not empty")
     target.mkdir(parents=True, exist_ok=True)
     for path, text in outputs().items():
-        (target / path.name).write_text(text)
-    for name in ("conftest.py", "README.md"):
+        out = target / path.relative_to(HERE)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text)
+    for name in ("conftest.py", "README.md", "grade.py"):
         shutil.copy2(HERE / name, target / name)
     shutil.copytree(HERE / "graders", target / "graders",
-                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*_hidden.py"))
     return target
 
 
@@ -214,7 +277,8 @@ def main(argv=None):
         changed = write_release()
         for path in changed:
             print(f"wrote {path.relative_to(HERE.parent)}")
-        print(f"student release up to date ({len(outputs()) - 1} exercises)")
+        print(f"student release up to date ({len(list(SOLUTIONS.glob(PATTERN)))} exercises, "
+              "as modules and notebooks)")
         return 0
     except ReleaseError as exc:
         print(f"error: {exc}", file=sys.stderr)

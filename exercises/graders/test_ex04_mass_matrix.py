@@ -47,28 +47,59 @@ def M_textbook(q):
     return np.array([[M11, M12], [M12, M22]])
 
 
+BLOCK_NAMES = ("m1 I3", "m2 I3", "I1", "I2")   # the blocks of Mhat, and of L: H1, H2, G1, G2
+ROW_NAMES = ("H1", "H2", "G1", "G2")
+
+
+def mhat_blocks():
+    return [m1 * E, m2 * E, I1, I2]
+
+
+def block_order(M):
+    """The order of the four diagonal blocks of Mhat (indices into BLOCK_NAMES), or a message."""
+    M = array(M, (12, 12), "Mhat(m1, m2, I1, I2)")
+    off = M.copy()
+    for k in range(4):
+        off[3 * k:3 * k + 3, 3 * k:3 * k + 3] = 0
+    bad = np.argwhere(np.abs(off) > 1e-12)
+    check(len(bad) == 0, f"Mhat must be block diagonal (four 3x3 blocks), but entry "
+                         f"[{bad[0][0] if len(bad) else 0}, {bad[0][1] if len(bad) else 0}] off the "
+                         "diagonal blocks is not zero")
+    order = []
+    for k in range(4):
+        block = M[3 * k:3 * k + 3, 3 * k:3 * k + 3]
+        match = [j for j, ref in enumerate(mhat_blocks()) if np.allclose(block, ref, rtol=1e-12, atol=1e-14)]
+        check(match, f"diagonal block {k} of Mhat (rows {3 * k}-{3 * k + 2}) is none of m1 I3, m2 I3, "
+                     "I1, I2: each block is a mass times the identity or an inertia tensor as given")
+        order.append(match[0])
+    check(sorted(order) == [0, 1, 2, 3], "Mhat must hold each of m1 I3, m2 I3, I1, I2 exactly once, "
+                                         f"but its blocks are {', '.join(BLOCK_NAMES[j] for j in order)}")
+    return order
+
+
 @pytest.mark.points(2)
 def test_Mhat_block_structure():
-    """Mhat = blockdiag(m1 I3, m2 I3, I1, I2), in the order of L = [H1; H2; G1; G2]."""
-    M = array(ex.Mhat(m1, m2, I1, I2), (12, 12), "Mhat(m1, m2, I1, I2)")
-    expected = np.zeros((12, 12))
-    expected[:3, :3], expected[3:6, 3:6] = m1 * E, m2 * E
-    expected[6:9, 6:9], expected[9:, 9:] = I1, I2
-    close(M, expected, "Mhat", atol=1e-14,
-          hint="masses first (m1 I3, then m2 I3), then the inertia tensors I1, I2, "
-               "in the same order as the rows of L")
+    """Mhat = blockdiag(m1 I3, m2 I3, I1, I2) (any order of the blocks, the same as the rows of L)."""
+    block_order(ex.Mhat(m1, m2, I1, I2))
 
 
 @pytest.mark.points(3)
 def test_L_by_finite_differences():
-    """L = [H1; H2; G1; G2] matches finite differences of the positions and rotations."""
+    """L stacks H1, H2, G1, G2 (in the order of Mhat's blocks), checked by finite differences."""
+    try:
+        order = block_order(ex.Mhat(m1, m2, I1, I2))
+    except AssertionError:
+        order = [0, 1, 2, 3]  # Mhat is tested on its own: here, use the statement's order
     for q in CONFIGS:
         L = array(ex.L_matrix(q, l1, l2), (12, 2), f"L_matrix({q})")
         ref = L_reference(q)
-        close(L[:6], ref[:6], f"H rows (0-5) of L at q = {q}", rtol=1e-6, atol=1e-7,
-              hint="H_i = d r_i / d q; r2 depends on theta1 through both bars")
-        close(L[6:], ref[6:], f"G rows (6-11) of L at q = {q}", rtol=1e-6, atol=1e-7,
-              hint="bar 2 turns with theta1 + theta2 about y")
+        for k, j in enumerate(order):
+            what = (f"rows {3 * k}-{3 * k + 2} of L at q = {q} ({ROW_NAMES[j]}, to go with the "
+                    f"block {BLOCK_NAMES[j]} of your Mhat)")
+            hint = ("H_i = d r_i / d q; r2 depends on theta1 through both bars" if j < 2 else
+                    "G_i maps the rates to the bar's angular velocity in its local axes; "
+                    "bar 2 turns with theta1 + theta2 about y")
+            close(L[3 * k:3 * k + 3], ref[3 * j:3 * j + 3], what, rtol=1e-6, atol=1e-7, hint=hint)
 
 
 @pytest.mark.points(1)

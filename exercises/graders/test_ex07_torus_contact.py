@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from _grading import array, check, close, exercise, skew
+from _grading import array, check, close, exercise, pair, skew
 
 ex = exercise("ex07_torus_contact")
 E = np.eye(3)
@@ -43,7 +43,7 @@ def test_upright_wheel_touches_at_lowest_point():
         A = expm(psi * skew(E[2]))
         close(point(r, A, np.pi / 2, 0.0), r - [0, 0, R + e], f"contact point of the upright wheel (psi = {psi})",
               atol=1e-12, hint="Ry(pi/2) turns (1, 0, 0) into (0, 0, -1): the lowest point")
-        tL, tT = ex.tangents(A, np.pi / 2, 0.0, R, e)
+        tL, tT = pair(ex.tangents(A, np.pi / 2, 0.0, R, e), "tangents(A, pi/2, 0, R, e)")
         tL, tT = array(tL, (3,), "tL"), array(tT, (3,), "tT")
         check(abs(tL[2]) < 1e-12 and abs(tT[2]) < 1e-12,
               f"at the lowest point both tangents must be horizontal, got tL_z = {tL[2]:.3g}, tT_z = {tT[2]:.3g}")
@@ -57,8 +57,8 @@ def test_tangents_are_derivatives():
     h = 1e-6
     for r, A, xi, eta in CASES:
         out = ex.tangents(A, xi, eta, R, e)
-        check(isinstance(out, tuple) and len(out) == 2, "tangents must return a pair (tL, tT)")
-        tL, tT = array(out[0], (3,), "tL"), array(out[1], (3,), "tT")
+        tL, tT = pair(out, "tangents(A, xi, eta, R, e)")
+        tL, tT = array(tL, (3,), "tL"), array(tT, (3,), "tT")
         dxi = (reference_point(r, A, xi + h, eta) - reference_point(r, A, xi - h, eta)) / (2 * h)
         deta = (reference_point(r, A, xi, eta + h) - reference_point(r, A, xi, eta - h)) / (2 * h)
         close(tL, dxi, f"tL at xi = {xi:.3g}, eta = {eta:.3g}", rtol=1e-6, atol=1e-9,

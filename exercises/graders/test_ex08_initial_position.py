@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from _grading import array, check, close, exercise, fd_jacobian
+from _grading import array, check, close, exercise, fd_jacobian, pair
 
 ex = exercise("ex08_initial_position")
 a, b, c, d = 0.10, 0.30, 0.25, 0.30  # crank-rocker (Grashof)
@@ -56,8 +56,7 @@ def test_newton_converges_quadratically():
     """newton_raphson solves test systems in a few iterations (quadratic convergence)."""
     out = ex.newton_raphson(lambda x: np.array([x[0] ** 2 - 2.0]), lambda x: np.array([[2 * x[0]]]),
                             np.array([1.0]))
-    check(isinstance(out, tuple) and len(out) == 2, "newton_raphson must return a pair (x, iterations)")
-    x, iterations = out
+    x, iterations = pair(out, "newton_raphson(f, jac, x0)")
     close(x, [np.sqrt(2.0)], "solution of x^2 = 2 from x0 = 1", atol=1e-10)
     check(int(iterations) <= 8, f"Newton-Raphson should converge in about 5 iterations here, it took {iterations}")
 
@@ -66,7 +65,7 @@ def test_newton_converges_quadratically():
 
     def jac(x):
         return np.array([[2 * x[0], 2 * x[1]], [1.0, -1.0]])
-    x, iterations = ex.newton_raphson(f, jac, np.array([1.0, 0.5]))
+    x, iterations = pair(ex.newton_raphson(f, jac, np.array([1.0, 0.5])), "newton_raphson(f, jac, x0)")
     close(x, [np.sqrt(2.0)] * 2, "solution of x^2 + y^2 = 4, x = y", atol=1e-10)
     check(int(iterations) <= 10, f"the 2-D test system should converge in under 10 iterations, took {iterations}")
 

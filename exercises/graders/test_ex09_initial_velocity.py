@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from _grading import array, check, close, exercise
+from _grading import array, check, close, exercise, pair
 
 ex = exercise("ex09_initial_velocity")
 RNG = np.random.default_rng(9)
@@ -14,8 +14,7 @@ E_RANDOM = RNG.normal(size=3)
 def test_partition():
     """partition splits the columns of D into dependent and independent ones."""
     out = ex.partition(D_RANDOM, [1, 3])
-    check(isinstance(out, tuple) and len(out) == 3, "partition must return (D_d, D_i, dependent)")
-    D_d, D_i, dependent = out
+    D_d, D_i, dependent = pair(out, "partition(D, independent)", 3)
     check(list(dependent) == [0, 2, 4], f"dependent should be [0, 2, 4] when independent is [1, 3], got {dependent}")
     close(D_d, D_RANDOM[:, [0, 2, 4]], "D_d", hint="the columns of D of the dependent coordinates")
     close(D_i, D_RANDOM[:, [1, 3]], "D_i", hint="the columns of D of the independent coordinates, in the given order")

@@ -8,19 +8,19 @@ derivative. :math:`A^T \dot A` is skew-symmetric; its three independent entries 
 
    W = A^T \dot A = \begin{bmatrix} 0 & -\omega_z & \omega_y \\ \omega_z & 0 & -\omega_x \\
                                       -\omega_y & \omega_x & 0 \end{bmatrix},
-   \qquad \bar\omega = (W_{21}, W_{02}, W_{10})
+   \qquad \omega = (W_{21}, W_{02}, W_{10})
 
-(0-based indices). The global components are :math:`\omega = A\,\bar\omega`, which is also the
-vector of :math:`\dot A A^T`. For the Euler angles of the platform,
+(0-based indices), as in chapter 2: :math:`\omega` always means the local components. The global
+components are :math:`A\,\omega`, which is also the vector of :math:`\dot A A^T`. For the Euler angles of the platform,
 :math:`A = R_z(\psi) R_y(\theta) R_x(\phi)`, the local angular velocity is linear in the angle
-rates, :math:`\bar\omega = G(\psi, \theta, \phi)\,(\dot\psi, \dot\theta, \dot\phi)`.
+rates, :math:`\omega = G(\psi, \theta, \phi)\,(\dot\psi, \dot\theta, \dot\phi)`.
 
 Tasks
 -----
 1. ``vee(W)``: the vector :math:`(W_{21}, W_{02}, W_{10})` of a (3, 3) skew matrix, shape (3,).
-2. ``local_angular_velocity(A, Adot)``: :math:`\bar\omega` (rad/s, shape (3,)) from
+2. ``local_angular_velocity(A, Adot)``: :math:`\omega` (rad/s, shape (3,)) from
    :math:`A` and :math:`\dot A` (both (3, 3)).
-3. ``global_angular_velocity(A, Adot)``: :math:`\omega = A\,\bar\omega`, shape (3,).
+3. ``global_angular_velocity(A, Adot)``: :math:`A\,\omega`, shape (3,).
 4. ``euler_zyx_rate_matrix(psi, theta, phi)``: the (3, 3) matrix :math:`G` whose columns
    multiply :math:`\dot\psi, \dot\theta, \dot\phi` (rad).
 

@@ -24,9 +24,11 @@ with :math:`\dot C = C_q\dot q + C_t`. The nonholonomic rows get only the :math:
 
 Tasks
 -----
-1. ``baumgarte_rhs(Ddot_qd, Edot, C, Cdot, Bqd, alpha, beta)``: :math:`\gamma`, shape
-   :math:`(m,)` with :math:`m = m_h + m_n`. ``Ddot_qd`` and ``Edot`` have shape (m,), ``C`` and
-   ``Cdot`` shape (m_h,), ``Bqd`` shape (m_n,); ``alpha`` and ``beta`` in 1/s.
+1. ``baumgarte_rhs(Ddot_qd, Edot, Cdot, Bqd, C, alpha, beta)``: :math:`\gamma`, shape
+   :math:`(m,)` with :math:`m = m_h + m_n`. ``Ddot_qd`` and ``Edot`` have shape (m,), ``Cdot`` and
+   ``C`` shape (m_h,), ``Bqd`` shape (m_n,); ``alpha`` and ``beta`` in 1/s. The arguments come in
+   the order of the package's ``scooter.constraints.baumgarte_rhs``: the velocity terms
+   (``Cdot``, ``Bqd``) before the position term ``C``.
 2. ``solve_augmented(M, D, Q, gamma)``: solve the augmented system; return ``(qdd, lam)`` with
    shapes (n,) and (m,). ``M`` is (n, n), ``D`` is (m, n).
 
@@ -38,10 +40,11 @@ import numpy as np
 __all__ = ["baumgarte_rhs", "solve_augmented"]
 
 
-def baumgarte_rhs(Ddot_qd, Edot, C, Cdot, Bqd, alpha, beta):
+def baumgarte_rhs(Ddot_qd, Edot, Cdot, Bqd, C, alpha, beta):
     """gamma = -Ddot qd - Edot - 2 alpha [Cdot; B qd] - beta^2 [C; 0], shape (m,)."""
     # BEGIN SOLUTION
-    # HINT: build [Cdot; Bqd] and [C; zeros like Bqd] with np.concatenate, then combine the terms.
+    # HINT: every row gets the velocity-level terms; only the holonomic rows have a position-level
+    # HINT: error to correct (section 5.3). np.concatenate stacks the rows.
     C, Cdot, Bqd = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (C, Cdot, Bqd))
     velocity = np.concatenate([Cdot, Bqd])
     position = np.concatenate([C, np.zeros_like(Bqd)])

@@ -2,14 +2,14 @@ r"""Exercise 10: an energy function (chapter 8, simulations).
 
 Energy is the first check of a simulation: without damping and drive the total mechanical energy
 of the scooter must stay constant, and with them its change must equal the work done. For a
-system of :math:`k` rigid bodies with masses :math:`m_i`, local inertia tensors :math:`\bar I_i`,
+system of :math:`k` rigid bodies with masses :math:`m_i`, local inertia tensors :math:`I_i`,
 centre-of-gravity velocities :math:`v_i` (global) and local angular velocities
-:math:`\bar\omega_i`, heights :math:`z_i` of the centres of gravity, and springs of stiffness
+:math:`\omega_i`, heights :math:`z_i` of the centres of gravity, and springs of stiffness
 :math:`k_j` stretched by :math:`s_j`:
 
 .. math::
 
-   T = \sum_i \tfrac12 m_i |v_i|^2 + \tfrac12 \bar\omega_i^T \bar I_i \bar\omega_i, \qquad
+   T = \sum_i \tfrac12 m_i |v_i|^2 + \tfrac12 \omega_i^T I_i \omega_i, \qquad
    V = \sum_i m_i g z_i + \sum_j \tfrac12 k_j s_j^2, \qquad E = T + V .
 
 (For the scooter the springs are the front suspension, :math:`\tfrac12 k_4 s_{43}^2`, and the
