@@ -230,7 +230,7 @@ class Scoreboard:
             "execution_time": round(time.time() - self.start, 3),
             "output": f"{total:g} / {max_total:g} points",
             "visibility": "visible",
-            "stdout_visibility": "visible",
+            "stdout_visibility": "hidden",  # the log lists the hidden tests' feedback
             "tests": tests,
         }
         return write_json_atomically(self.results_path, results)

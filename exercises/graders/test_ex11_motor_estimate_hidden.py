@@ -1,0 +1,20 @@
+"""Hidden grader for exercise 11: other torque slopes, initial speeds and times."""
+import pytest
+
+from _grading import close, exercise
+from test_ex11_motor_estimate import M_TOTAL, M_WHEELS, RHO_F, scalar
+
+pytestmark = pytest.mark.hidden
+ex = exercise("ex11_motor_estimate")
+
+
+@pytest.mark.points(1)
+def test_other_inputs():
+    """speed and distance for tau = 1.3 t, v0 = 2.2 m/s, x0 = 4 m, at t = 3.7 s, with and without wheels."""
+    t, v0, x0, K = 3.7, 2.2, 4.0, 1.3
+    for wheels, m in ((True, M_TOTAL + M_WHEELS), (False, M_TOTAL)):
+        a = K / (RHO_F * m)  # acceleration per second of torque growth
+        close(scalar(ex.speed(t, v0, K, wheels), "speed"), v0 + a * t**2 / 2, f"speed (wheels = {wheels})",
+              rtol=1e-6, hint="use the arguments v0 and slope, and the time t")
+        close(scalar(ex.distance(t, x0, v0, K, wheels), "distance"), x0 + v0 * t + a * t**3 / 6,
+              f"distance (wheels = {wheels})", rtol=1e-6)
