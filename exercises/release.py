@@ -20,6 +20,7 @@ Usage::
     python exercises/release.py            # (re)write the student release and statements.md
     python exercises/release.py --check    # exit 1 if they are not up to date with the solutions
     python exercises/release.py --handout DIR   # a handout without solutions or hidden tests
+    python exercises/release.py --autograder ZIP   # the Gradescope autograder (make autograder)
 
 The generator is idempotent: running it twice changes nothing.
 """
@@ -257,11 +258,86 @@ def write_handout(target):
     return target
 
 
+AUTOGRADER_PACKAGES = ("numpy", "scipy", "sympy", "pytest", "pytest-timeout")
+
+SETUP_SH = """\
+#!/usr/bin/env bash
+# Gradescope runs this once, as root, when it builds the autograder image.
+set -euo pipefail
+cd "$(dirname "$0")"
+PYTHON="${PYTHON:-python3}"
+if ! "$PYTHON" -m pip --version >/dev/null 2>&1; then
+    apt-get update && apt-get install -y --no-install-recommends python3 python3-pip
+fi
+"$PYTHON" -m pip install --no-cache-dir -r requirements.txt
+"""
+
+RUN_AUTOGRADER = """\
+#!/usr/bin/env bash
+# Gradescope runs this for each submission: it reads $AUTOGRADER_ROOT/submission (the student's
+# exNN_*.py files or exNN_*.ipynb notebooks, in any sub-folder) and writes
+# $AUTOGRADER_ROOT/results/results.json. AUTOGRADER_ROOT defaults to /autograder.
+ROOT="${AUTOGRADER_ROOT:-/autograder}"
+PYTHON="${PYTHON:-python3}"
+SOURCE="$(cd "$(dirname "$0")" && pwd)"
+[ -f "$SOURCE/grade.py" ] || SOURCE="$ROOT/source"
+mkdir -p "$ROOT/results"
+# the submission's code runs as 'nobody' when this runs as root: keep the graders (hidden tests
+# included) and the results out of its reach
+chmod -R go-rwx "$SOURCE" "$ROOT/results" 2>/dev/null || true
+"$PYTHON" "$SOURCE/grade.py" "$ROOT/submission" --results="$ROOT/results/results.json"
+"""
+
+
+def _pinned(names, environment=HERE.parent / "environment.txt"):
+    pins = {}
+    for line in environment.read_text().splitlines():
+        line = line.split("#")[0].strip()
+        if "==" in line:
+            name, version = line.split("==", 1)
+            pins[name.strip().lower()] = f"{name.strip()}=={version.strip()}"
+    missing = [n for n in names if n not in pins]
+    if missing:
+        raise ReleaseError(f"environment.txt pins no version of {', '.join(missing)}")
+    return "".join(pins[n] + "\n" for n in names)
+
+
+def autograder_files():
+    """{name in the zip: (bytes, executable)}: scripts, requirements, grading machinery, graders.
+
+    The graders include the hidden ones; there is nothing from ``solutions/`` and no student file.
+    """
+    files = {"setup.sh": (SETUP_SH.encode(), True), "run_autograder": (RUN_AUTOGRADER.encode(), True),
+             "requirements.txt": (_pinned(AUTOGRADER_PACKAGES).encode(), False)}
+    for name in ("grade.py", "conftest.py", "README.md"):
+        files[name] = ((HERE / name).read_bytes(), False)
+    for path in sorted((HERE / "graders").glob("*.py")):
+        files[f"graders/{path.name}"] = (path.read_bytes(), False)
+    return files
+
+
+def write_autograder(path):
+    """Write the Gradescope autograder zip to ``path`` (through a temporary name)."""
+    import zipfile
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name, (data, executable) in autograder_files().items():
+            info = zipfile.ZipInfo(name, date_time=(2026, 1, 1, 0, 0, 0))
+            info.external_attr = (0o100755 if executable else 0o100644) << 16
+            info.compress_type = zipfile.ZIP_DEFLATED
+            zf.writestr(info, data)
+    tmp.replace(path)
+    return path
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--check", action="store_true", help="report stale release files, change nothing")
     mode.add_argument("--handout", metavar="DIR", help="write a handout without solutions to DIR")
+    mode.add_argument("--autograder", metavar="ZIP", help="write the Gradescope autograder zip")
     args = parser.parse_args(argv)
     try:
         if args.check:
@@ -271,6 +347,11 @@ def main(argv=None):
             for path in extra:
                 print(f"no solution for: {path.relative_to(HERE.parent)}")
             return 1 if stale or extra else 0
+        if args.autograder:
+            out = write_autograder(args.autograder)
+            print(f"autograder written to {out} ({out.stat().st_size / 1024:.1f} kB, "
+                  f"{len(autograder_files())} files)")
+            return 0
         if args.handout:
             print(f"handout written to {write_handout(args.handout)}")
             return 0
