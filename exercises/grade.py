@@ -15,11 +15,12 @@ the run and put back if a submission changed them on disk.
 
 ``--all DIR`` grades every sub-folder of ``DIR`` as one student (its name is the folder's
 name), ``-j`` at a time (default 2), each in a fresh grading process: it writes
-``OUT/<student>/results.json``, ``OUT/gradebook.csv`` (one row per student, one column per
+``OUT/<student>/results.json`` and ``log.txt`` (the score table), ``OUT/gradebook.csv`` (one row per student, one column per
 exercise) and prints one line per student and the total time. ``OUT`` defaults to
 ``DIR/_grades``. The exit status is 0 whatever the scores; 2 on bad arguments.
 """
 import argparse
+import base64
 import csv
 import json
 import os
@@ -111,8 +112,12 @@ def _make_writable(folder):
 
 # --- one submission ------------------------------------------------------------------------------
 
-def grade_one(target, results, extra_args=()):
-    """Grade ``target`` into ``results``; return pytest's exit status (0/1 are scores)."""
+def grade_one(target, results, extra_args=(), files=None):
+    """Grade ``target`` into ``results``; return pytest's exit status (0/1 are scores).
+
+    ``files`` is the snapshot of the grading files to run (default: read from disk now, before
+    any submission has run in this process).
+    """
     results = Path(results).resolve()
     results.unlink(missing_ok=True)
     start = time.monotonic()
@@ -120,7 +125,7 @@ def grade_one(target, results, extra_args=()):
         _write_json(results, failure_results(f"{target} is not a folder"))
         print(f"error: --target {target} is not a folder", file=sys.stderr)
         return 2
-    files = snapshot()
+    files = files if files is not None else snapshot()
     copy = Path(tempfile.mkdtemp(prefix="graders-"))
     status = 3
     sys.dont_write_bytecode = True
@@ -158,7 +163,13 @@ def _exercise_totals(results):
 
 
 def grade_all(folder, out, jobs=2, timeout=1800):
-    """Grade each sub-folder of ``folder``; write results and the gradebook to ``out``."""
+    """Grade each sub-folder of ``folder``; write results and the gradebook to ``out``.
+
+    The grading files are read once, here, and handed to each grading process through its stdin,
+    so that a submission that edits them on disk cannot change how the others are graded.
+    """
+    files = snapshot()
+    payload = json.dumps({rel: base64.b64encode(data).decode() for rel, data in files.items()})
     students = sorted(p for p in folder.iterdir()
                       if p.is_dir() and not p.name.startswith((".", "_")) and p.resolve() != out.resolve())
     if not students:
@@ -173,11 +184,16 @@ def grade_all(folder, out, jobs=2, timeout=1800):
         t0 = time.monotonic()
         try:
             proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), str(student),
-                                   f"--results={results}"], capture_output=True, text=True,
-                                  timeout=timeout, env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})
+                                   f"--results={results}", "--graders-from-stdin"], input=payload,
+                                  capture_output=True, text=True, timeout=timeout,
+                                  env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})
             error = None if proc.returncode in (0, 1) else f"exit status {proc.returncode}: {proc.stderr[-300:]}"
+            log = proc.stdout + proc.stderr
         except subprocess.TimeoutExpired:
             error = f"the grading process took longer than {timeout} s"
+            log = error + "\n"
+        results.parent.mkdir(parents=True, exist_ok=True)
+        (results.parent / "log.txt").write_text(log)
         elapsed = time.monotonic() - t0
         try:
             data = json.loads(results.read_text())
@@ -220,6 +236,7 @@ def main(argv=None):
     parser.add_argument("--all", metavar="DIR", default=None, help="grade every sub-folder of DIR")
     parser.add_argument("--out", default=None, help="with --all: output folder (default DIR/_grades)")
     parser.add_argument("-j", "--jobs", type=int, default=2, help="with --all: submissions at a time")
+    parser.add_argument("--graders-from-stdin", action="store_true", help=argparse.SUPPRESS)
     args, extra = parser.parse_known_args(argv)
     if args.jobs < 1:
         parser.error("-j/--jobs must be at least 1")
@@ -231,7 +248,10 @@ def main(argv=None):
         return grade_all(folder, out, args.jobs)
     target = resolve_target(args.target or os.environ.get("EXERCISES_TARGET"))
     results = args.results or os.environ.get("EXERCISES_RESULTS") or "results.json"
-    status = grade_one(target, results, extra)
+    files = None
+    if args.graders_from_stdin:  # from grade_all: the snapshot it took before any submission ran
+        files = {rel: base64.b64decode(data) for rel, data in json.loads(sys.stdin.read()).items()}
+    status = grade_one(target, results, extra, files)
     return 0 if status in (0, 1) else status
 
 

@@ -1,9 +1,11 @@
 """Tests of the course graders in ``exercises/``.
 
-The solutions score full marks; the untouched student release scores zero without crashing or
-hanging; deliberately wrong solutions lose exactly the points of the tests meant to catch them;
-the student release is up to date with the solutions. Each grading run is a subprocess
-``pytest exercises --target DIR --results FILE``, as a lecturer or Gradescope would run it.
+The solutions score full marks and the untouched student release scores zero, both graded by the
+Gradescope autograder zip unzipped into a temporary Gradescope layout (the solutions as a mix of
+modules and notebooks in a sub-folder); deliberately wrong solutions lose exactly the points of
+the tests meant to catch them; the student release (modules and notebooks) is up to date with
+the solutions. The other grading runs are subprocesses ``pytest exercises --target DIR --results
+FILE``, as a lecturer would run them. tests/test_grading_tricks.py tries to cheat.
 """
 import ast
 import importlib.util
@@ -14,6 +16,7 @@ import shutil
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -54,14 +57,63 @@ def by_test(results):
     return {tuple(t["tags"][:2]): t for t in results["tests"]}
 
 
+def as_notebook(path, where):
+    """A notebook holding the module at ``path`` (with a magic line and a check cell that exits)."""
+    cells = [{"cell_type": "markdown", "metadata": {}, "source": ["# statement\n"]},
+             {"cell_type": "code", "metadata": {}, "execution_count": None, "outputs": [],
+              "source": ["%matplotlib inline\n", *path.read_text().splitlines(keepends=True)]},
+             {"cell_type": "code", "metadata": {"tags": ["check"]}, "execution_count": None,
+              "outputs": [], "source": ["raise SystemExit(1)"]}]
+    nb = {"cells": cells, "metadata": {}, "nbformat": 4, "nbformat_minor": 5}
+    (where / f"{path.stem}.ipynb").write_text(json.dumps(nb))
+
+
+def autograde(tmp_path, fill_submission):
+    """Unzip the autograder into a Gradescope layout, fill the submission, run run_autograder."""
+    root = tmp_path / "autograder"
+    zip_path = release.write_autograder(tmp_path / "autograder.zip")
+    with zipfile.ZipFile(zip_path) as zf:
+        zf.extractall(root / "source")
+    for name in ("run_autograder", "setup.sh"):
+        (root / "source" / name).chmod(0o755)
+    (root / "submission").mkdir()
+    fill_submission(root / "submission")
+    (root / "results").mkdir()
+    (root / "results" / "results.json").write_text('{"score": 999}')  # stale: must be replaced
+    start = time.perf_counter()
+    proc = subprocess.run(["bash", str(root / "source" / "run_autograder")], capture_output=True,
+                          text=True, timeout=300, cwd=tmp_path,
+                          env={**os.environ, "AUTOGRADER_ROOT": str(root), "PYTHON": sys.executable})
+    wall = time.perf_counter() - start
+    assert proc.returncode == 0, f"run_autograder failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    return proc, json.loads((root / "results" / "results.json").read_text()), wall
+
+
+def _solutions_mixed(submission):
+    """Exercises 1-6 as modules, 7-12 as notebooks, in sub-folders (as a student may upload)."""
+    (submission / "work" / "notebooks").mkdir(parents=True)
+    for i, path in enumerate(sorted(SOLUTIONS.glob("ex[0-9][0-9]_*.py"))):
+        if i < 6:
+            shutil.copy(path, submission / "work")
+        else:
+            as_notebook(path, submission / "work" / "notebooks")
+
+
+def _blank_release(submission):
+    handout = release.write_handout(submission.parent / "handout")
+    for path in handout.glob("ex[0-9][0-9]_*.py"):
+        shutil.copy(path, submission)
+    shutil.copytree(handout / "notebooks", submission / "notebooks")
+
+
 @pytest.fixture(scope="module")
 def solution_run(tmp_path_factory):
-    return grade(tmp_path_factory.mktemp("solutions"), SOLUTIONS)
+    return autograde(tmp_path_factory.mktemp("solutions"), _solutions_mixed)
 
 
 @pytest.fixture(scope="module")
 def student_run(tmp_path_factory):
-    return grade(tmp_path_factory.mktemp("student"), EXERCISES)
+    return autograde(tmp_path_factory.mktemp("student"), _blank_release)
 
 
 # --- the release ---------------------------------------------------------------------------
@@ -109,11 +161,58 @@ def test_statements_cover_the_chapters():
     assert chapters >= {2, 3, 4, 5, 6, 7, 8, 9}
 
 
-def test_handout_has_no_solutions(tmp_path):
+def test_handout_has_no_solutions_and_no_hidden_tests(tmp_path):
     out = release.write_handout(tmp_path / "handout")
     assert not (out / "solutions").exists()
     assert (out / "conftest.py").is_file() and (out / "graders" / "_grading.py").is_file()
-    assert all("raise NotImplementedError(" in p.read_text() for p in out.glob("ex[0-9][0-9]_*.py"))
+    assert (out / "grade.py").is_file()
+    modules = sorted(out.glob("ex[0-9][0-9]_*.py"))
+    notebooks = sorted((out / "notebooks").glob("ex[0-9][0-9]_*.ipynb"))
+    assert len(modules) == len(notebooks) >= 12
+    assert all("raise NotImplementedError(" in p.read_text() for p in [*modules, *notebooks])
+    assert not list(out.rglob("*_hidden.py"))
+    # only the README (which documents the markers) mentions a solution region
+    assert all("BEGIN SOLUTION" not in p.read_text() for p in out.rglob("*")
+               if p.is_file() and p.name != "README.md")
+
+
+def test_every_exercise_has_a_hidden_test():
+    for path in sorted(SOLUTIONS.glob("ex[0-9][0-9]_*.py")):
+        hidden = GRADERS / f"test_{path.stem}_hidden.py"
+        assert hidden.is_file(), f"no hidden grader for {path.name}"
+        assert "pytestmark = pytest.mark.hidden" in hidden.read_text()
+
+
+def test_notebooks_have_statement_stubs_and_check_cell():
+    nbformat = pytest.importorskip("nbformat")
+    for path in sorted((EXERCISES / "notebooks").glob("ex[0-9][0-9]_*.ipynb")):
+        nb = nbformat.read(path, as_version=4)
+        nbformat.validate(nb)
+        kinds = [c.cell_type for c in nb.cells]
+        assert kinds[:2] == ["markdown", "code"], path.name
+        assert "Tasks" in nb.cells[0].source and "NotImplementedError" in nb.cells[1].source
+        checks = [c for c in nb.cells if "check" in c.metadata.get("tags", [])]
+        assert len(checks) == 1 and f"test_{path.stem}.py" in checks[0].source
+
+
+def test_autograder_zip_contents(tmp_path):
+    zip_path = release.write_autograder(tmp_path / "autograder.zip")
+    with zipfile.ZipFile(zip_path) as zf:
+        names = set(zf.namelist())
+        modes = {i.filename: i.external_attr >> 16 for i in zf.infolist()}
+        texts = {n: zf.read(n).decode() for n in names}
+    assert {"setup.sh", "run_autograder", "requirements.txt", "grade.py", "conftest.py",
+            "graders/_grading.py", "graders/_sandbox.py", "graders/_child.py"} <= names
+    graders = {p.name for p in GRADERS.glob("test_ex*.py")}
+    assert {n.removeprefix("graders/") for n in names if n.startswith("graders/test_")} == graders
+    assert any(n.endswith("_hidden.py") for n in names)
+    assert not any("solutions" in n or n.startswith("ex") for n in names)
+    assert not any("BEGIN SOLUTION" in t for n, t in texts.items() if n != "README.md")
+    assert modes["run_autograder"] & 0o111 and modes["setup.sh"] & 0o111
+    pins = texts["requirements.txt"].split()
+    assert all("==" in pin for pin in pins) and any(p.startswith("numpy==") for p in pins)
+    assert "AUTOGRADER_ROOT:-/autograder" in texts["run_autograder"]
+    assert "results/results.json" in texts["run_autograder"]
 
 
 # --- grading runs ---------------------------------------------------------------------------
@@ -124,7 +223,10 @@ def test_solutions_score_full_marks(solution_run):
     assert not failed, "\n".join(f"{t['name']}: {t['output']}" for t in failed)
     assert results["score"] == sum(t["max_score"] for t in results["tests"]) > 0
     assert "TOTAL" in proc.stdout and proc.stdout.rstrip().splitlines()[-3].startswith("TOTAL")
-    assert wall < 90, f"grading the solutions took {wall:.0f} s (budget: 60 s on the reference machine)"
+    hidden = [t for t in results["tests"] if t["visibility"] != "visible"]
+    assert hidden and all(t["visibility"] == "after_published" for t in hidden)
+    assert {t["tags"][0] for t in hidden} == {t["tags"][0] for t in results["tests"]}
+    assert wall < 120, f"grading the solutions took {wall:.0f} s (budget: 60 s on the reference machine)"
 
 
 def test_results_json_is_gradescope_format(solution_run):
@@ -181,7 +283,8 @@ WRONG = {
         "ex04_mass_matrix.py",
         "M[6:9, 6:9] = I1\n    M[9:12, 9:12] = I2",
         "M[6:9, 6:9] = I2\n    M[9:12, 9:12] = I1",
-        {"test_Mhat_block_structure", "test_reduced_matches_textbook", "test_kinetic_energy"}),
+        # a valid block diagonal Mhat in another order, but L kept in the statement's order
+        {"test_L_by_finite_differences", "test_reduced_matches_textbook", "test_kinetic_energy"}),
 }
 
 
@@ -219,6 +322,6 @@ def test_broken_student_file_fails_only_its_exercise(tmp_path):
                           GRADERS / "test_ex02_angular_velocity.py")
     for (exercise, _), t in by_test(results).items():
         if exercise == "ex02_angular_velocity":
-            assert t["score"] == 0 and "syntax error on line" in t["output"], t["output"]
+            assert t["score"] == 0 and "syntax error on line 57" in t["output"], t["output"]
         else:
             assert t["score"] == t["max_score"], t["output"]

@@ -148,14 +148,14 @@ def decode(value):
 def describe(exc, filename):
     """{"types": [names in the MRO], "message": ..., "where": ...} of a student exception."""
     try:
-        message = str(exc)
+        message = exc.msg if isinstance(exc, SyntaxError) and exc.msg else str(exc)
     except BaseException:
         message = "?"
     where = ""
     try:
         frames = [f for f in traceback.extract_tb(exc.__traceback__) if f.filename == filename]
         if isinstance(exc, SyntaxError) and exc.lineno:
-            where = f" (in {os.path.basename(filename)}, line {exc.lineno})"
+            where = f" on line {exc.lineno}"
         elif frames:
             f = frames[-1]
             line = f" `{f.line.strip()}`" if f.line else ""

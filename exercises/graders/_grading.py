@@ -144,7 +144,7 @@ class _Exercise:
         except _sandbox.RemoteError as exc:
             child.stop()
             if exc.remote_type == "SyntaxError":
-                error = f"{path.name} has a syntax error: {exc}{exc.where}"
+                error = f"{path.name} has a syntax error{exc.where}: {exc}"
             else:
                 error = f"{path.name} fails while it is imported: {exc.remote_type}: {exc}{exc.where}"
         else:
