@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv test book lab bench exercises grade clean-cache clean
+.PHONY: venv test book lab bench exercises grade grade-all autograder clean-cache clean
 
 $(STAMP): environment.txt pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -30,17 +30,25 @@ lab: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m scooter bench
 
-# Course exercises (exercises/README.md): `make exercises` regenerates the student release from
-# exercises/solutions; `make grade` grades exercises/ (TARGET=solutions or TARGET=DIR to grade
-# another folder, GRADE_ARGS for more pytest options) and ends with the score table and
-# results.json. It exits 0 whatever the score (pytest's "tests failed" status 1 is the score, not
-# an error); `pytest exercises` keeps pytest's exit status.
+# Course exercises (exercises/README.md): `make exercises` regenerates the student release (modules
+# and notebooks) from exercises/solutions; `make grade` grades exercises/ (TARGET=solutions or
+# TARGET=DIR to grade another folder, RESULTS=FILE for results.json) with every exercise in a
+# sandboxed child process, and ends with the score table; `make grade-all SUBMISSIONS=DIR` grades
+# one sub-folder per student into DIR/_grades (gradebook.csv, one results.json each; JOBS=2 at a
+# time); `make autograder` writes the Gradescope autograder _build/autograder.zip. They exit 0
+# whatever the score; `pytest exercises` keeps pytest's exit status.
 exercises: $(STAMP)
 	$(PY) exercises/release.py
 
 grade: $(STAMP)
-	@$(PY) -m pytest exercises -q --tb=no -rN $(if $(TARGET),--target=$(TARGET)) $(GRADE_ARGS); \
-	status=$$?; if [ $$status -eq 1 ]; then status=0; fi; exit $$status
+	$(PY) exercises/grade.py $(or $(TARGET),student) --results=$(or $(RESULTS),results.json) $(GRADE_ARGS)
+
+grade-all: $(STAMP)
+	@test -n "$(SUBMISSIONS)" || { echo "usage: make grade-all SUBMISSIONS=DIR [JOBS=2]"; exit 2; }
+	$(PY) exercises/grade.py --all=$(SUBMISSIONS) -j $(or $(JOBS),2)
+
+autograder: $(STAMP)
+	$(PY) exercises/release.py --autograder _build/autograder.zip
 
 clean-cache: $(STAMP)
 	$(PY) -m scooter cache clear

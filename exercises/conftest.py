@@ -6,7 +6,7 @@ What it adds to pytest
 2. A time limit on the student's code in every test, enforced from outside by killing the child
    process that runs it (``graders/_sandbox.py``): ``--exercise-timeout`` seconds (env
    ``EXERCISES_TIMEOUT``, default 20), or the test's ``@pytest.mark.timeout(s)``. An endless loop
-   costs that test only, and each exercise has a total budget (``EXERCISES_BUDGET``, 90 s).
+   costs that test only, and each exercise has a total budget (``EXERCISES_BUDGET``, 30 s).
 3. ``@pytest.mark.hidden``: a hidden test (every test of a ``test_exNN_*_hidden.py`` file must carry
    it, through ``pytestmark``). Hidden files are left out of the handout; in ``results.json`` their
    tests have Gradescope visibility ``after_published``.

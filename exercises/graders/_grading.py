@@ -56,7 +56,7 @@ class ExerciseUnavailable(AssertionError):
 
 
 SKIP_DIRS = {"solutions", "graders", "__pycache__", ".ipynb_checkpoints", "node_modules"}
-EXERCISE_BUDGET = float(os.environ.get("EXERCISES_BUDGET", 90.0))  # s of student time per exercise
+EXERCISE_BUDGET = float(os.environ.get("EXERCISES_BUDGET", 30.0))  # s of student time per exercise
 
 
 def find_exercise(target, name):
