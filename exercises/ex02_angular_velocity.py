@@ -59,8 +59,8 @@ def zyx(psi, theta, phi):
 def vee(W):
     """The vector (W[2, 1], W[0, 2], W[1, 0]) of a skew-symmetric (3, 3) matrix, shape (3,)."""
     # TODO: your code here.
-    # HINT: return np.array([W[2, 1], W[0, 2], W[1, 0]]).
-    raise NotImplementedError('vee() is not implemented yet. Hint: return np.array([W[2, 1], W[0, 2], W[1, 0]]).')
+    # HINT: the statement names the three entries of W that hold x, y and z (0-based indices).
+    raise NotImplementedError('vee() is not implemented yet. Hint: the statement names the three entries of W that hold x, y and z (0-based indices).')
 
 
 def local_angular_velocity(A, Adot):

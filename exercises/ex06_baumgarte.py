@@ -53,5 +53,5 @@ def baumgarte_rhs(Ddot_qd, Edot, Cdot, Bqd, C, alpha, beta):
 def solve_augmented(M, D, Q, gamma):
     """Solve [[M, D^T], [D, 0]] [qdd; lam] = [Q; gamma]; return (qdd, lam)."""
     # TODO: your code here.
-    # HINT: assemble the (n + m) square matrix with np.block, solve with np.linalg.solve, split.
-    raise NotImplementedError('solve_augmented() is not implemented yet. Hint: assemble the (n + m) square matrix with np.block, solve with np.linalg.solve, split.')
+    # HINT: assemble the square matrix of the statement and solve one linear system; then split.
+    raise NotImplementedError('solve_augmented() is not implemented yet. Hint: assemble the square matrix of the statement and solve one linear system; then split.')

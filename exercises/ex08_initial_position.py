@@ -64,6 +64,6 @@ def newton_raphson(fun, jac, x0, tol=1e-10, maxiter=50):
 def solve_position(theta2, guess, a, b, c, d):
     """Assembled q = (theta2, theta3, theta4) from the guess (theta3, theta4), shape (3,)."""
     # TODO: your code here.
-    # HINT: call newton_raphson with fun(qd) = constraints([theta2, *qd], ...) and the last two
-    # HINT: columns of the Jacobian; return np.array([theta2, *qd]).
-    raise NotImplementedError('solve_position() is not implemented yet. Hint: call newton_raphson with fun(qd) = constraints([theta2, *qd], ...) and the last two columns of the Jacobian; return np.array([theta2, *qd]).')
+    # HINT: theta2 is fixed: let your Newton-Raphson solve for the other two angles only; their
+    # HINT: Jacobian is part of the full one.
+    raise NotImplementedError('solve_position() is not implemented yet. Hint: theta2 is fixed: let your Newton-Raphson solve for the other two angles only; their Jacobian is part of the full one.')

@@ -40,8 +40,9 @@ __all__ = ["partition", "solve_velocities", "choose_independent"]
 def partition(D, independent):
     """(D_d, D_i, dependent): columns of the dependent and independent coordinates."""
     # TODO: your code here.
-    # HINT: dependent = [j for j in range(n) if j not in independent]; then index columns with D[:, list].
-    raise NotImplementedError('partition() is not implemented yet. Hint: dependent = [j for j in range(n) if j not in independent]; then index columns with D[:, list].')
+    # HINT: the dependent coordinates are all the others, in increasing order; numpy selects columns
+    # HINT: with a list of indices.
+    raise NotImplementedError('partition() is not implemented yet. Hint: the dependent coordinates are all the others, in increasing order; numpy selects columns with a list of indices.')
 
 
 def solve_velocities(D, E, independent, qd_independent):
@@ -54,5 +55,6 @@ def solve_velocities(D, E, independent, qd_independent):
 def choose_independent(D):
     """Sorted list of n - m independent coordinate indices with invertible D_d."""
     # TODO: your code here.
-    # HINT: _, _, perm = scipy.linalg.qr(D, pivoting=True); the first m entries of perm are dependent.
-    raise NotImplementedError('choose_independent() is not implemented yet. Hint: _, _, perm = scipy.linalg.qr(D, pivoting=True); the first m entries of perm are dependent.')
+    # HINT: QR with column pivoting (scipy.linalg.qr) orders the columns from the most to the least
+    # HINT: independent: the best dependent coordinates come first.
+    raise NotImplementedError('choose_independent() is not implemented yet. Hint: QR with column pivoting (scipy.linalg.qr) orders the columns from the most to the least independent: the best dependent coordinates come first.')

@@ -38,8 +38,9 @@ __all__ = ["kinetic_energy", "potential_energy", "mechanical_energy"]
 def kinetic_energy(m, I, v, w):
     """T = sum 1/2 m_i |v_i|^2 + 1/2 w_i^T I_i w_i (J)."""
     # TODO: your code here.
-    # HINT: with arrays: 0.5 * np.sum(m * np.sum(v**2, axis=1)) and np.einsum("ki,kij,kj->", w, I, w) / 2.
-    raise NotImplementedError('kinetic_energy() is not implemented yet. Hint: with arrays: 0.5 * np.sum(m * np.sum(v**2, axis=1)) and np.einsum("ki,kij,kj->", w, I, w) / 2.')
+    # HINT: sum 1/2 m |v|^2 and 1/2 w^T I w over the bodies, with the whole tensor I of each body
+    # HINT: (np.einsum can do the per-body products in one go).
+    raise NotImplementedError('kinetic_energy() is not implemented yet. Hint: sum 1/2 m |v|^2 and 1/2 w^T I w over the bodies, with the whole tensor I of each body (np.einsum can do the per-body products in one go).')
 
 
 def potential_energy(m, z, g, k, s):

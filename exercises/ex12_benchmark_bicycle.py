@@ -53,15 +53,16 @@ g = 9.81                                                     # m/s^2
 def state_matrix(v):
     """A(v) of xdot = A x with x = (roll, steer, roll rate, steer rate), shape (4, 4)."""
     # TODO: your code here.
-    # HINT: np.block([[zeros, eye], [-Minv @ (g K0 + v^2 K2), -v Minv @ C1]]) with Minv = np.linalg.inv(M).
-    raise NotImplementedError('state_matrix() is not implemented yet. Hint: np.block([[zeros, eye], [-Minv @ (g K0 + v^2 K2), -v Minv @ C1]]) with Minv = np.linalg.inv(M).')
+    # HINT: the state is (q, qdot): its derivative is (qdot, qddot), and the equations of motion give
+    # HINT: qddot; write the four 2x2 blocks of the statement.
+    raise NotImplementedError('state_matrix() is not implemented yet. Hint: the state is (q, qdot): its derivative is (qdot, qddot), and the equations of motion give qddot; write the four 2x2 blocks of the statement.')
 
 
 def eigenvalues(v):
     """The four eigenvalues of A(v), complex, shape (4,)."""
     # TODO: your code here.
-    # HINT: np.linalg.eigvals(state_matrix(v)).
-    raise NotImplementedError('eigenvalues() is not implemented yet. Hint: np.linalg.eigvals(state_matrix(v)).')
+    # HINT: the eigenvalues of your state matrix (numpy.linalg computes them).
+    raise NotImplementedError('eigenvalues() is not implemented yet. Hint: the eigenvalues of your state matrix (numpy.linalg computes them).')
 
 
 def weave_speed():

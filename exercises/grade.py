@@ -162,6 +162,29 @@ def _exercise_totals(results):
     return totals
 
 
+def class_references():
+    """Reference results the graders compute without any submission, once for the whole class.
+
+    Today: exercise 11's reference simulation (about 10-20 s), passed to every grading process in
+    ``EXERCISES_EX11_REFERENCE``. Computed here, before any submission runs.
+    """
+    if os.environ.get("EXERCISES_EX11_REFERENCE"):
+        return {}
+    sys.path.insert(0, str(HERE / "graders"))
+    try:
+        import importlib.util
+        spec = importlib.util.spec_from_file_location("_reference_ex11", HERE / "graders" / "test_ex11_motor_estimate.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        dv, dx, source = module.reference_gain()
+    except Exception as exc:  # the graders will compute it themselves
+        print(f"note: exercise 11's reference computed per student ({type(exc).__name__}: {exc})")
+        return {}
+    finally:
+        sys.path.remove(str(HERE / "graders"))
+    return {"EXERCISES_EX11_REFERENCE": f"{float(dv)!r},{float(dx)!r},{source}"}
+
+
 def grade_all(folder, out, jobs=2, timeout=1800):
     """Grade each sub-folder of ``folder``; write results and the gradebook to ``out``.
 
@@ -170,6 +193,7 @@ def grade_all(folder, out, jobs=2, timeout=1800):
     """
     files = snapshot()
     payload = json.dumps({rel: base64.b64encode(data).decode() for rel, data in files.items()})
+    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", **class_references()}
     students = sorted(p for p in folder.iterdir()
                       if p.is_dir() and not p.name.startswith((".", "_")) and p.resolve() != out.resolve())
     if not students:
@@ -185,8 +209,7 @@ def grade_all(folder, out, jobs=2, timeout=1800):
         try:
             proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), str(student),
                                    f"--results={results}", "--graders-from-stdin"], input=payload,
-                                  capture_output=True, text=True, timeout=timeout,
-                                  env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})
+                                  capture_output=True, text=True, timeout=timeout, env=env)
             error = None if proc.returncode in (0, 1) else f"exit status {proc.returncode}: {proc.stderr[-300:]}"
             log = proc.stdout + proc.stderr
         except subprocess.TimeoutExpired:

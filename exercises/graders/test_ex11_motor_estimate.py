@@ -58,7 +58,15 @@ def test_thesis_numbers():
 
 @lru_cache(maxsize=1)
 def reference_gain():
-    """(speed gain, distance gain, source) over T_SIM s from the motor, relative to constant speed."""
+    """(speed gain, distance gain, source) over T_SIM s from the motor, relative to constant speed.
+
+    ``grade.py --all`` computes it once for the class and passes it in ``EXERCISES_EX11_REFERENCE``
+    ("dv,dx,source"), set by the grading process itself, never by a submission.
+    """
+    given = os.environ.get("EXERCISES_EX11_REFERENCE")
+    if given:
+        dv, dx, source = given.split(",", 2)
+        return float(dv), float(dx), source
     if not os.environ.get("EXERCISES_NO_SIMULATION"):
         try:
             from scooter.simulate import simulate

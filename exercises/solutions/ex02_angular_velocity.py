@@ -57,7 +57,7 @@ def zyx(psi, theta, phi):
 def vee(W):
     """The vector (W[2, 1], W[0, 2], W[1, 0]) of a skew-symmetric (3, 3) matrix, shape (3,)."""
     # BEGIN SOLUTION
-    # HINT: return np.array([W[2, 1], W[0, 2], W[1, 0]]).
+    # HINT: the statement names the three entries of W that hold x, y and z (0-based indices).
     W = np.asarray(W, dtype=float)
     return np.array([W[2, 1], W[0, 2], W[1, 0]])
     # END SOLUTION

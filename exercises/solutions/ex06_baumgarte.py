@@ -56,7 +56,7 @@ def baumgarte_rhs(Ddot_qd, Edot, Cdot, Bqd, C, alpha, beta):
 def solve_augmented(M, D, Q, gamma):
     """Solve [[M, D^T], [D, 0]] [qdd; lam] = [Q; gamma]; return (qdd, lam)."""
     # BEGIN SOLUTION
-    # HINT: assemble the (n + m) square matrix with np.block, solve with np.linalg.solve, split.
+    # HINT: assemble the square matrix of the statement and solve one linear system; then split.
     M, D = np.asarray(M, dtype=float), np.atleast_2d(np.asarray(D, dtype=float))
     n, m = M.shape[0], D.shape[0]
     K = np.block([[M, D.T], [D, np.zeros((m, m))]])

@@ -78,8 +78,8 @@ def newton_raphson(fun, jac, x0, tol=1e-10, maxiter=50):
 def solve_position(theta2, guess, a, b, c, d):
     """Assembled q = (theta2, theta3, theta4) from the guess (theta3, theta4), shape (3,)."""
     # BEGIN SOLUTION
-    # HINT: call newton_raphson with fun(qd) = constraints([theta2, *qd], ...) and the last two
-    # HINT: columns of the Jacobian; return np.array([theta2, *qd]).
+    # HINT: theta2 is fixed: let your Newton-Raphson solve for the other two angles only; their
+    # HINT: Jacobian is part of the full one.
     def fun(qd):
         return constraints([theta2, *qd], a, b, c, d)
 

@@ -38,7 +38,8 @@ __all__ = ["partition", "solve_velocities", "choose_independent"]
 def partition(D, independent):
     """(D_d, D_i, dependent): columns of the dependent and independent coordinates."""
     # BEGIN SOLUTION
-    # HINT: dependent = [j for j in range(n) if j not in independent]; then index columns with D[:, list].
+    # HINT: the dependent coordinates are all the others, in increasing order; numpy selects columns
+    # HINT: with a list of indices.
     D = np.atleast_2d(np.asarray(D, dtype=float))
     independent = [int(j) for j in independent]
     dependent = [j for j in range(D.shape[1]) if j not in independent]
@@ -62,7 +63,8 @@ def solve_velocities(D, E, independent, qd_independent):
 def choose_independent(D):
     """Sorted list of n - m independent coordinate indices with invertible D_d."""
     # BEGIN SOLUTION
-    # HINT: _, _, perm = scipy.linalg.qr(D, pivoting=True); the first m entries of perm are dependent.
+    # HINT: QR with column pivoting (scipy.linalg.qr) orders the columns from the most to the least
+    # HINT: independent: the best dependent coordinates come first.
     D = np.atleast_2d(np.asarray(D, dtype=float))
     m = D.shape[0]
     _, _, perm = scipy.linalg.qr(D, pivoting=True)

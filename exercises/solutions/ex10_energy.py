@@ -36,7 +36,8 @@ __all__ = ["kinetic_energy", "potential_energy", "mechanical_energy"]
 def kinetic_energy(m, I, v, w):
     """T = sum 1/2 m_i |v_i|^2 + 1/2 w_i^T I_i w_i (J)."""
     # BEGIN SOLUTION
-    # HINT: with arrays: 0.5 * np.sum(m * np.sum(v**2, axis=1)) and np.einsum("ki,kij,kj->", w, I, w) / 2.
+    # HINT: sum 1/2 m |v|^2 and 1/2 w^T I w over the bodies, with the whole tensor I of each body
+    # HINT: (np.einsum can do the per-body products in one go).
     m = np.atleast_1d(np.asarray(m, dtype=float))
     I = np.asarray(I, dtype=float).reshape(-1, 3, 3)
     v = np.asarray(v, dtype=float).reshape(-1, 3)

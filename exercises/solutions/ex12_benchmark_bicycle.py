@@ -51,7 +51,8 @@ g = 9.81                                                     # m/s^2
 def state_matrix(v):
     """A(v) of xdot = A x with x = (roll, steer, roll rate, steer rate), shape (4, 4)."""
     # BEGIN SOLUTION
-    # HINT: np.block([[zeros, eye], [-Minv @ (g K0 + v^2 K2), -v Minv @ C1]]) with Minv = np.linalg.inv(M).
+    # HINT: the state is (q, qdot): its derivative is (qdot, qddot), and the equations of motion give
+    # HINT: qddot; write the four 2x2 blocks of the statement.
     Minv = np.linalg.inv(M)
     return np.block([[np.zeros((2, 2)), np.eye(2)],
                      [-Minv @ (g * K0 + v**2 * K2), -v * Minv @ C1]])
@@ -61,7 +62,7 @@ def state_matrix(v):
 def eigenvalues(v):
     """The four eigenvalues of A(v), complex, shape (4,)."""
     # BEGIN SOLUTION
-    # HINT: np.linalg.eigvals(state_matrix(v)).
+    # HINT: the eigenvalues of your state matrix (numpy.linalg computes them).
     return np.linalg.eigvals(state_matrix(v)).astype(complex)
     # END SOLUTION
 
