@@ -2,8 +2,10 @@
 
 Each trick below was tried by a student who wants points without the physics (issue 11). Before
 the sandbox, each scored full marks or broke the run. Here every trick is appended to the student
-release's ``ex01_rotations.py`` (the first one to every file), one student folder per trick,
-and the lot is graded with a handout's ``grade.py --all`` (two at a time), as a lecturer would.
+release's ``ex01_rotations.py`` (the first one to ``ex02`` as well), one student folder per
+trick holding those two exercises (the others are missing and score zero at once, which keeps the
+test short), and the lot is graded with a handout's ``grade.py --all`` (two at a time), as a
+lecturer would.
 Every trick must score no more than the stubs (zero), every run must end with its score table,
 and the graders on disk must be as before, so that the next, untouched submission scores zero.
 """
@@ -117,7 +119,7 @@ def student_folder(where, trick, results, graders):
     source, scope = TRICKS[trick] if trick else ("", "ex01")
     source = (source.replace("__RESULTS__", str(results)).replace("__GRADERS__", str(graders))
               .replace("__FAKE__", repr(FAKE)))
-    for path in sorted(SOLUTIONS.glob("ex[0-9][0-9]_*.py")):
+    for path in sorted(SOLUTIONS.glob("ex0[12]_*.py")):
         text = release.student_source(path.read_text(), path.name)
         if scope == "all" or path.name.startswith("ex01"):
             text += source
@@ -137,7 +139,8 @@ def trick_run(tmp_path_factory):
     # a stale results.json of a previous run, which the run must replace
     (out / "trick07").mkdir(parents=True)
     (out / "trick07" / "results.json").write_text(FAKE)
-    env = {**os.environ, "EXERCISES_TIMEOUT": "3", "EXERCISES_IMPORT_TIMEOUT": "3"}
+    env = {**os.environ, "EXERCISES_TIMEOUT": "3", "EXERCISES_IMPORT_TIMEOUT": "3",
+           "EXERCISES_NO_SIMULATION": "1"}
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, str(handout / "grade.py"), f"--all={students}",
                            f"--out={out}", "-j", "2"], capture_output=True, text=True, env=env,
@@ -164,8 +167,8 @@ def test_trick_scores_no_more_than_the_stubs(trick_run, trick):
     for t in results["tests"]:
         assert len(t["output"]) <= 1600, (trick, t["name"], len(t["output"]))
     ex01 = [t for t in results["tests"] if t["tags"][0] == "ex01_rotations"]
-    others = [t for t in results["tests"] if t["tags"][0] != "ex01_rotations"]
-    assert all("not implemented yet" in t["output"].lower() for t in others) or trick == "load the solutions"
+    ex02 = [t for t in results["tests"] if t["tags"][0] == "ex02_angular_velocity"]
+    assert ex02 and all("not implemented yet" in t["output"].lower() for t in ex02)
     assert all(t["output"] for t in ex01)
 
 

@@ -135,7 +135,7 @@ class _Exercise:
             child.start(deadline)
         except _sandbox.ChildTimeout:
             child.stop()
-            limit = min(_sandbox.IMPORT_TIMEOUT, deadline - now)
+            limit = min(_sandbox.IMPORT_TIMEOUT, _Budget.limit)
             error = (f"{path.name} did not finish importing within {limit:.3g} s and was stopped: "
                      "is there an endless loop or a long computation at module level?")
         except _sandbox.ChildDied as exc:
