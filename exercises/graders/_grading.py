@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _sandbox  # noqa: E402
 
 __all__ = ["exercise", "set_target", "target_dir", "find_exercise", "start_test",
-           "stop_children", "array", "pair", "close", "check", "feedback",
+           "stop_children", "array", "pair", "close", "check", "feedback", "HIDDEN_HINT",
            "skew", "vee", "rotation_log_rate", "fd_jacobian"]
 
 EXERCISES = Path(__file__).resolve().parent.parent
@@ -276,8 +276,12 @@ def close(actual, expected, what, rtol=1e-7, atol=1e-9, hint="", reveal=False):
             and np.all(np.abs(actual - expected.T) <= scale.T):
         msg += ". It looks transposed"
     if hint:
-        msg += f". {hint}"
+        msg += f". {hint[:1].upper()}{hint[1:]}"
     raise AssertionError(msg)
+
+
+HIDDEN_HINT = ("(a hidden test, with other inputs than the visible ones: if those pass, look for numbers "
+               "typed in where the arguments belong)")
 
 
 def check(condition, message):

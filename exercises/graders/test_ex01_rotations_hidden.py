@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from _grading import close, exercise, skew
+from _grading import HIDDEN_HINT, close, exercise, skew
 
 pytestmark = pytest.mark.hidden
 ex = exercise("ex01_rotations")
@@ -17,7 +17,7 @@ def test_random_angles():
     for angle in rng.uniform(-3, 3, 3):
         for k, name in enumerate(("Rx", "Ry", "Rz")):
             close(getattr(ex, name)(angle), expm(angle * skew(E[k])), f"{name}({angle:.4g})", atol=1e-10,
-                  hint="the matrix must be right for every angle, not only for the ones you tried")
+                  hint=HIDDEN_HINT)
     psi, theta, phi = rng.uniform(-3, 3, 3)
     expected = expm(psi * skew(E[2])) @ expm(theta * skew(E[1])) @ expm(phi * skew(E[0]))
     close(ex.zyx(psi, theta, phi), expected, f"zyx({psi:.4g}, {theta:.4g}, {phi:.4g})", atol=1e-10)

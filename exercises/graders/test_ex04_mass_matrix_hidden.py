@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from _grading import close, exercise
+from _grading import HIDDEN_HINT, close, exercise
 
 pytestmark = pytest.mark.hidden
 ex = exercise("ex04_mass_matrix")
@@ -22,4 +22,4 @@ def test_other_parameters():
         M22 = J2 + m2 * l2**2 / 4
         close(ex.reduced_mass_matrix(q, m1, m2, I1, I2, l1, l2), [[M11, M12], [M12, M22]],
               f"M of another pendulum at q = {q}", rtol=1e-9,
-              hint="use the arguments (masses, inertias, lengths), not the numbers of the visible tests")
+              hint=HIDDEN_HINT)

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from _grading import array, close, exercise, skew
+from _grading import HIDDEN_HINT, array, close, exercise, skew
 
 pytestmark = pytest.mark.hidden
 ex = exercise("ex05_rolling_disc")
@@ -23,7 +23,7 @@ def test_other_radius_and_states():
         q, qd = np.r_[rng.uniform(-1, 1, 3), rng.uniform(-1.2, 1.2, 3)], rng.uniform(-2, 2, 6)
         p = array(ex.contact_point(q, R), (3,), "contact_point(q, R)")
         close(p, q[:3] - R * (expm(q[3] * skew(E[2])) @ expm(q[4] * skew(E[0])) @ E[2]),
-              "contact point with R = 0.55", atol=1e-10, hint="use the argument R")
+              "contact point with R = 0.55", atol=1e-10, hint=HIDDEN_HINT)
         local = disc_rotation(q).T @ (p - q[:3])
 
         def where(t):

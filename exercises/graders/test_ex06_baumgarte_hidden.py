@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from _grading import array, close, exercise, pair
+from _grading import HIDDEN_HINT, array, close, exercise, pair
 
 pytestmark = pytest.mark.hidden
 ex = exercise("ex06_baumgarte")
@@ -18,7 +18,7 @@ def test_other_sizes():
     expected = -Ddot_qd - Edot - 2 * alpha * np.r_[Cdot, Bqd] - beta**2 * np.r_[C, np.zeros(mn)]
     close(ex.baumgarte_rhs(Ddot_qd, Edot, Cdot, Bqd, C, alpha, beta), expected,
           "gamma with mh = 1, mn = 3 and all terms non-zero", rtol=1e-10,
-          hint="the sizes come from the arguments; alpha and beta are arguments too")
+          hint=HIDDEN_HINT)
     n, m = 8, 3
     X = rng.normal(size=(n, n))
     M, D = X @ X.T + n * np.eye(n), rng.normal(size=(m, n))

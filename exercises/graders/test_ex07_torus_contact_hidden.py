@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from _grading import array, close, exercise, pair, skew
+from _grading import HIDDEN_HINT, array, close, exercise, pair, skew
 
 pytestmark = pytest.mark.hidden
 ex = exercise("ex07_torus_contact")
@@ -24,7 +24,7 @@ def test_rear_wheel():
     xi, eta = rng.uniform(0, 2 * np.pi, 2)
     h = 1e-6
     close(ex.contact_point(r, A, xi, eta, R, e), torus(r, A, xi, eta), "contact point of the rear wheel",
-          atol=1e-12, hint="use the arguments R and e")
+          atol=1e-12, hint=HIDDEN_HINT)
     tL, tT = pair(ex.tangents(A, xi, eta, R, e), "tangents(A, xi, eta, R, e)")
     close(array(tL, (3,), "tL"), (torus(r, A, xi + h, eta) - torus(r, A, xi - h, eta)) / (2 * h),
           "tL of the rear wheel", rtol=1e-6, atol=1e-9)

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from _grading import array, close, exercise
+from _grading import HIDDEN_HINT, array, close, exercise
 
 pytestmark = pytest.mark.hidden
 ex = exercise("ex08_initial_position")
@@ -19,5 +19,5 @@ def test_other_linkage():
         B = np.array([d, 0.0]) + c * np.array([np.cos(q[2]), np.sin(q[2])])
         close(q[0], theta2, "q[0] (the independent coordinate)", atol=1e-14)
         close(np.linalg.norm(B - A), b, f"coupler length of another linkage at theta2 = {theta2}", atol=1e-9,
-              hint="use the lengths a, b, c, d given as arguments")
+              hint=HIDDEN_HINT)
         close(ex.constraints(q, *P), [0.0, 0.0], "C at your solution", atol=1e-9, reveal=True)

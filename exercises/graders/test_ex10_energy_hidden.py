@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from _grading import close, exercise
+from _grading import HIDDEN_HINT, close, exercise
 
 pytestmark = pytest.mark.hidden
 ex = exercise("ex10_energy")
@@ -20,4 +20,4 @@ def test_random_bodies():
     expected = (0.5 * np.sum(m * np.sum(v * v, axis=1)) + 0.5 * np.einsum("ki,kij,kj->", w, I, w)
                 + np.sum(m * g * z) + 0.5 * np.sum(k * s * s))
     close(ex.mechanical_energy(m, I, v, w, z, g, k, s), expected, "E of three random bodies", rtol=1e-9,
-          hint="every term must use the arguments (including g), for any number of bodies and springs")
+          hint=HIDDEN_HINT)

@@ -1,7 +1,7 @@
 """Hidden grader for exercise 11: other torque slopes, initial speeds and times."""
 import pytest
 
-from _grading import close, exercise
+from _grading import HIDDEN_HINT, close, exercise
 from test_ex11_motor_estimate import M_TOTAL, M_WHEELS, RHO_F, scalar
 
 pytestmark = pytest.mark.hidden
@@ -15,6 +15,6 @@ def test_other_inputs():
     for wheels, m in ((True, M_TOTAL + M_WHEELS), (False, M_TOTAL)):
         a = K / (RHO_F * m)  # acceleration per second of torque growth
         close(scalar(ex.speed(t, v0, K, wheels), "speed"), v0 + a * t**2 / 2, f"speed (wheels = {wheels})",
-              rtol=1e-6, hint="use the arguments v0 and slope, and the time t")
+              rtol=1e-6, hint=HIDDEN_HINT)
         close(scalar(ex.distance(t, x0, v0, K, wheels), "distance"), x0 + v0 * t + a * t**3 / 6,
               f"distance (wheels = {wheels})", rtol=1e-6)

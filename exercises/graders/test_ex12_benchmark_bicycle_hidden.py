@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from _grading import close, exercise
+from _grading import HIDDEN_HINT, close, exercise
 from test_ex12_benchmark_bicycle import C1, K0, K2, M, eigs, g, ordered
 
 pytestmark = pytest.mark.hidden
@@ -17,4 +17,4 @@ def test_other_speeds():
         ref = scipy.linalg.eigvals(np.block([[np.zeros((2, 2)), np.eye(2)], [-(g * K0 + v**2 * K2), -v * C1]]),
                                    np.block([[np.eye(2), np.zeros((2, 2))], [np.zeros((2, 2)), M]]))
         close(ordered(eigs(v)), ordered(ref), f"the eigenvalues at v = {v} m/s", atol=1e-7,
-              hint="the state matrix must depend on v as in the statement, at every speed")
+              hint=HIDDEN_HINT)
