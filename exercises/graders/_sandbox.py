@@ -285,10 +285,18 @@ class Child:
         self.rfd, self.wfd = parent_in, parent_out
         self._send({"op": "import", "path": local.name, "name": self.name}, deadline)
         reply = self._receive(deadline, "importing")
-        if "error" in reply:
-            raise remote_exception(reply["error"])
-        self.functions = [str(f) for f in reply.get("functions", [])][:1000]
-        self.constants = decode(reply.get("constants", {"__d__": []}))
+        try:
+            if not isinstance(reply, dict):
+                raise ValueError("not an object")
+            if "error" in reply:
+                error = reply["error"]
+                raise remote_exception(error if isinstance(error, dict) else {})
+            self.functions = [str(f) for f in reply.get("functions", [])][:1000]
+            constants = decode(reply.get("constants", {"__d__": []}))
+            self.constants = constants if isinstance(constants, dict) else {}
+        except (ValueError, TypeError, KeyError, AttributeError, RecursionError) as exc:
+            raise ChildDied(f"the process running your code sent a malformed reply while importing "
+                            f"({exc})") from None
 
     def alive(self):
         return self.proc is not None and self.proc.poll() is None
@@ -373,7 +381,7 @@ class Child:
         raw = self._read(n, deadline, doing)
         try:
             return json.loads(raw)
-        except ValueError:
+        except (ValueError, RecursionError):
             raise ChildDied(f"the process running your code sent data that is not a reply while "
                             f"{doing} (did it write to a file descriptor it does not own?)") from None
 
@@ -419,7 +427,7 @@ class Child:
                 raise ChildDied(f"malformed reply while {doing}")
             try:
                 return decode(reply["result"])
-            except (ValueError, TypeError, KeyError) as exc:
+            except (ValueError, TypeError, KeyError, RecursionError) as exc:
                 raise ChildDied(f"{name}() returned data the grader cannot read: {exc}") from None
 
     def _answer_callback(self, request, callbacks, deadline):

@@ -29,7 +29,7 @@ def test_orthogonal_with_determinant_one():
     for name in AXES:
         for a in ANGLES:
             R = rotation(name, a)
-            close(R.T @ R, E, f"{name}({a:.3g})^T {name}({a:.3g})", atol=1e-12,
+            close(R.T @ R, E, f"{name}({a:.3g})^T {name}({a:.3g})", atol=1e-12, reveal=True,
                   hint="a rotation matrix must satisfy R^T R = I: check the cos and sin entries")
             d = np.linalg.det(R)
             check(abs(d - 1) < 1e-12, f"det {name}({a:.3g}) is {d:.6g}, but a rotation has determinant +1 "
@@ -50,7 +50,8 @@ def test_group_property():
     for name in AXES:
         close(rotation(name, 0.4) @ rotation(name, 0.9), rotation(name, 1.3),
               f"{name}(0.4) {name}(0.9) compared with {name}(1.3)", atol=1e-12)
-        close(rotation(name, -0.8) @ rotation(name, 0.8), E, f"{name}(-0.8) {name}(0.8)", atol=1e-12)
+        close(rotation(name, -0.8) @ rotation(name, 0.8), E, f"{name}(-0.8) {name}(0.8)", atol=1e-12,
+              reveal=True)
 
 
 @pytest.mark.points(2)

@@ -107,7 +107,7 @@ def test_reduced_symmetric_positive_definite():
     """M is symmetric and positive definite."""
     for q in CONFIGS:
         M = array(ex.reduced_mass_matrix(q, m1, m2, I1, I2, l1, l2), (2, 2), "reduced_mass_matrix")
-        close(M, M.T, f"M - M^T at q = {q}", atol=1e-12, hint="L^T Mhat L is symmetric when Mhat is")
+        close(M, M.T, f"M - M^T at q = {q}", atol=1e-12, reveal=True, hint="L^T Mhat L is symmetric when Mhat is")
         check(np.all(np.linalg.eigvalsh(M) > 0), f"M at q = {q} is not positive definite: eigenvalues "
                                                  f"{np.linalg.eigvalsh(M)}")
 

@@ -75,7 +75,7 @@ def test_upright_disc_rolls_forward():
     q = np.array([0.0, 0.0, R, 0.0, 0.0, 0.3])
     B = array(ex.B_matrix(q, R), (2, 6), "B_matrix(q, R)")
     rolling = np.array([R * 2.0, 0, 0, 0, 0, 2.0])
-    close(B @ rolling, [0.0, 0.0], "B @ qdot for rolling forward (xdot = R phidot)", atol=1e-12,
+    close(B @ rolling, [0.0, 0.0], "B @ qdot for rolling forward (xdot = R phidot)", atol=1e-12, reveal=True,
           hint="a positive spin about the local y axis moves the centre towards +x; check the sign of "
                "the phidot column")
     skid = np.array([1.0, 0, 0, 0, 0, 0])

@@ -35,7 +35,7 @@ def test_constraints_vanish_when_assembled():
         for branch in (1, -1):
             q = assembled(theta2, branch)
             close(ex.constraints(q, *P), [0.0, 0.0], f"C at an assembled configuration (theta2 = {theta2})",
-                  atol=1e-12, hint="C = a e(theta2) + b e(theta3) - c e(theta4) - (d, 0)")
+                  atol=1e-12, reveal=True, hint="C = a e(theta2) + b e(theta3) - c e(theta4) - (d, 0)")
     C = array(ex.constraints(assembled(0.3, 1) + [0, 0.2, 0], *P), (2,), "C(q)")
     check(np.linalg.norm(C) > 1e-3, "C must not vanish when the coupler is turned away from the assembly")
 

@@ -28,7 +28,7 @@ def test_speeds_satisfy_constraints():
         qd = array(ex.solve_velocities(D_RANDOM, E_RANDOM, independent, qd_i), (5,), "solve_velocities(...)")
         close(qd[independent], qd_i, f"the independent speeds (indices {independent})",
               hint="the independent speeds are given: copy them into their places")
-        close(D_RANDOM @ qd + E_RANDOM, np.zeros(3), "D qd + E", atol=1e-10,
+        close(D_RANDOM @ qd + E_RANDOM, np.zeros(3), "D qd + E", atol=1e-10, reveal=True,
               hint="solve D_d qd_d = -D_i qd_i - E (mind the sign of E)")
 
 
