@@ -285,12 +285,12 @@ class Child:
         self.rfd, self.wfd = parent_in, parent_out
         self._send({"op": "import", "path": local.name, "name": self.name}, deadline)
         reply = self._receive(deadline, "importing")
+        if isinstance(reply, dict) and "error" in reply:  # the submission failed while importing
+            error = reply["error"]
+            raise remote_exception(error if isinstance(error, dict) else {})
         try:
             if not isinstance(reply, dict):
                 raise ValueError("not an object")
-            if "error" in reply:
-                error = reply["error"]
-                raise remote_exception(error if isinstance(error, dict) else {})
             self.functions = [str(f) for f in reply.get("functions", [])][:1000]
             constants = decode(reply.get("constants", {"__d__": []}))
             self.constants = constants if isinstance(constants, dict) else {}
