@@ -8,6 +8,7 @@ return, and check it against properties and independent references: orthogonalit
 differences, energy balance, published numbers. Every check raises ``AssertionError`` with a
 message written for the student.
 """
+import atexit
 import os
 import sys
 import time
@@ -193,6 +194,9 @@ def stop_children():
     for key, child in list(_Exercise._live.items()):
         child.stop()
         del _Exercise._live[key]
+
+
+atexit.register(stop_children)  # also when the graders are used outside the pytest plugin
 
 
 def exercise(name):
