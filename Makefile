@@ -23,9 +23,12 @@ test: $(STAMP)
 book: $(STAMP)
 	$(VENV)/bin/jupyter-book build --all -W --keep-going --builder html .
 
+# `make lab`: JupyterLab on book/, where jupytext opens every chapter (.md) as a notebook by
+# default and jupyterlab-myst renders its MyST markup (admonitions, roles, equation labels).
 lab: $(STAMP)
 	$(VENV)/bin/jupyter lab $(if $(filter 0,$(shell id -u)),--allow-root) \
-		--ServerApp.contents_manager_class=jupytext.TextFileContentsManager book
+		--ServerApp.contents_manager_class=jupytext.TextFileContentsManager \
+		--LabApp.default_url=/lab/tree/01_why_escooters.md book
 
 bench: $(STAMP)
 	$(PY) -m scooter bench

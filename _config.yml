@@ -1,6 +1,7 @@
 # Jupyter Book v1 configuration for "The electric kick scooter".
 # Build:  make book   (jupyter-book build -W --keep-going . -> _build/html)
 # Live:   make lab    (jupyter lab with jupytext: the .md chapters open as notebooks)
+# Every notebook page offers its .ipynb (converted from the MyST source) in the download menu.
 title: "The electric kick scooter: multibody dynamics"
 author: "The scooter book authors"
 copyright: "2026"
@@ -49,23 +50,26 @@ html:
   home_page_in_navbar: true
   extra_footer: "Runs offline: math is rendered by a bundled MathJax."
 
-# No repository URL is configured, so the book has no launch (Binder/Colab) buttons.
-# To enable them, set the repository and a hub, for example:
+# Launch buttons (Binder, Colab) are configured but stay off while no repository URL is set:
+# sphinx-book-theme builds their links from it. To switch them on, uncomment `repository`
+# and set the URL of the public repository (README, "Running the chapters live").
 # repository:
-#   url: https://github.com/OWNER/scooter-book
+#   url: https://github.com/OWNER/scooter
 #   branch: main
-# launch_buttons:
-#   binderhub_url: https://mybinder.org
-#   notebook_interface: jupyterlab
 launch_buttons:
-  binderhub_url: ""
+  binderhub_url: https://mybinder.org    # Binder builds .binder/ and opens JupyterLab
+  colab_url: https://colab.research.google.com
+  notebook_interface: jupyterlab
   thebe: false
 
 sphinx:
   local_extensions:
     offline_mathjax: book/_ext
     dedupe_scripts: book/_ext
+    notebook_download: book/_ext
   config:
+    # Markdown() outputs are rendered as MyST (CommonMark has no tables).
+    nb_render_markdown_format: myst
     html_static_path: ["book/_static"]
     html_css_files: ["scooter.css"]
     bibtex_default_style: unsrt

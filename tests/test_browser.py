@@ -2,7 +2,10 @@
 
 Per page: MathJax has rendered (``mjx-container`` elements on pages with math, no raw ``$$``
 left in the visible text), every image loaded, nothing failed to load, no console errors.
-A full-page screenshot of each page is saved to ``screenshots/`` (ignored by git).
+At the reader's width of 1280 px: no raw Markdown table or reST role in the visible text, and
+no element of the article column wider than the column (an equation, table, code line or
+output hidden behind a scrollbar or sticking out). A full-page screenshot of each page is
+saved to ``screenshots/`` (ignored by git).
 """
 
 import os
@@ -17,6 +20,8 @@ from test_book import toc_files
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
 SHOTS = ROOT / "screenshots"
+#: The reader's window: a laptop screen, where the article column is about 770 px wide.
+VIEWPORT = {"width": 1280, "height": 900}
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-quic",
         "--disable-component-update", "--disable-sync", "--no-first-run"]
 
@@ -43,6 +48,74 @@ INSPECT = """() => {
   };
 }"""
 
+# Elements of the article column whose content is wider than the column: a scroll container
+# (overflow auto/scroll/hidden) whose content is wider than its box, or an element sticking
+# out of the column's box. Only the outermost offender is reported; the margin column and
+# MathJax's invisible assistive copy are not part of the text column.
+OVERFLOW = """() => {
+  const article = document.querySelector('article.bd-article') || document.querySelector('main');
+  const col = article.getBoundingClientRect();
+  const found = [], flagged = [];
+  const skip = '.margin, aside, .sidebar, .marginnote, mjx-assistive-mml, .headerlink, script, style';
+  const describe = (el, why, excess) => {
+    const sec = el.closest('section');
+    const text = (el.innerText || el.textContent || '').trim().replace(/\\s+/g, ' ');
+    return {tag: el.tagName.toLowerCase(), cls: String(el.className).slice(0, 60), why,
+            excess: Math.round(excess), section: sec ? sec.id : '', text: text.slice(0, 80)};
+  };
+  // Rightmost and leftmost visible content of el: its text and its elements, skipping what
+  // is not shown (MathJax's assistive copy, zero-size boxes).
+  const extent = (el) => {
+    let right = -Infinity, left = Infinity;
+    const range = document.createRange();
+    const walk = document.createTreeWalker(el, NodeFilter.SHOW_ELEMENT | NodeFilter.SHOW_TEXT, {
+      acceptNode: (n) => (n.nodeType === 1 && n.matches(skip)) ? NodeFilter.FILTER_REJECT
+                                                              : NodeFilter.FILTER_ACCEPT});
+    for (let n = walk.nextNode(); n; n = walk.nextNode()) {
+      let rects;
+      if (n.nodeType === 3) {
+        if (!n.textContent.trim()) continue;
+        range.selectNodeContents(n); rects = range.getClientRects();
+      } else rects = [n.getBoundingClientRect()];
+      for (const r of rects) {
+        if (r.width === 0 || r.height === 0) continue;
+        right = Math.max(right, r.right); left = Math.min(left, r.left);
+      }
+    }
+    return {right, left};
+  };
+  for (const el of article.querySelectorAll('*')) {
+    if (flagged.some(f => f.contains(el)) || el.closest(skip)) continue;
+    const r = el.getBoundingClientRect();
+    if (r.width === 0 || r.height === 0) continue;
+    const st = getComputedStyle(el);
+    if (st.visibility === 'hidden' || st.display === 'none') continue;
+    const clips = ['auto', 'scroll', 'hidden'].includes(st.overflowX);
+    if (clips && el.scrollWidth > el.clientWidth + 2) {
+      // content scrolled or clipped: measure the content as laid out (scrolled to the left)
+      const box = el.getBoundingClientRect(), e = extent(el);
+      const inner = box.left + el.clientLeft + el.clientWidth;
+      const excess = Math.max(e.right - inner, box.left - e.left);
+      if (excess > 2) {
+        flagged.push(el); found.push(describe(el, 'content wider than its box', excess));
+      }
+    } else if (r.right > col.right + 2 || r.left < col.left - 2) {
+      flagged.push(el); found.push(describe(el, 'sticks out of the column',
+                                            Math.max(r.right - col.right, col.left - r.left)));
+    }
+  }
+  return {columnWidth: Math.round(col.width), overflow: found};
+}"""
+
+#: A Markdown table that was not rendered: its separator row, e.g. ``|---|---|`` (which
+#: Sphinx's smart quotes turn into ``|—|—|``).
+RAW_TABLE = re.compile(r"\|\s*:?(?:-{3,}|[\u2013\u2014]+):?\s*\|")
+#: A reST role printed as text, e.g. ``:class:`Figure```.
+RAW_ROLE = re.compile(r":(?:py:)?(?:class|func|meth|mod|data|attr|obj|exc|doc|ref|eq|cite|math|numref):`")
+
+# The whole visible text of the article, outputs and code included.
+ALL_TEXT = "() => (document.querySelector('article.bd-article') || document.body).innerText"
+
 # True once MathJax has typeset the page (or when the page has no math at all).
 MATH_DONE = """() => document.querySelectorAll('.math').length === 0
   || (document.querySelectorAll('mjx-container').length > 0
@@ -60,7 +133,7 @@ def browser():
 
 def open_page(browser, html, name):
     """Load one built page; return (page, list of problems seen while loading)."""
-    page = browser.new_page(viewport={"width": 1200, "height": 900})
+    page = browser.new_page(viewport=VIEWPORT)
     problems = []
     page.on("console", lambda m: m.type == "error" and problems.append(f"console: {m.text}"))
     page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
@@ -82,6 +155,8 @@ def test_page_renders(browser, built_book, name):
     assert returncode == 0, "the book did not build"
     page, problems = open_page(browser, html, name)
     info = page.evaluate(INSPECT)
+    layout = page.evaluate(OVERFLOW)
+    all_text = page.evaluate(ALL_TEXT)
     SHOTS.mkdir(exist_ok=True)
     page.screenshot(path=str(SHOTS / f"{Path(name).name}.png"), full_page=True)
     page.close()
@@ -94,6 +169,15 @@ def test_page_renders(browser, built_book, name):
     assert "\\begin{" not in info["text"], "raw LaTeX in the visible text"
     broken = [i["src"] for i in info["images"] if not i["ok"]]
     assert not broken, broken
+    tables = [line for line in info["text"].splitlines() if RAW_TABLE.search(line)]
+    assert not tables, f"raw Markdown table text on the page: {tables[:3]}"
+    roles = [line for line in all_text.splitlines() if RAW_ROLE.search(line)]
+    assert not roles, f"raw reST roles on the page: {roles[:3]}"
+    wide = layout["overflow"]
+    assert not wide, (f"{len(wide)} elements wider than the {layout['columnWidth']} px column "
+                      f"at {VIEWPORT['width']} px: " + "; ".join(
+                          f"{w['tag']}.{w['cls']} in #{w['section']} ({w['why']}, +{w['excess']} px):"
+                          f" {w['text']!r}" for w in wide[:8]))
 
 
 SIMULATIONS = ROOT / "book" / "08_simulations.md"
