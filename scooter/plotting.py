@@ -26,7 +26,7 @@ the rider's joint (``phi82``, ``theta82``) in N m.
 
 >>> from scooter.plotting import quantity_label
 >>> quantity_label("theta62"), quantity_label("x2_d"), quantity_label("N_front")
-('theta62 (rad)', 'x2dot (m/s)', 'front normal force N_F = -lambda1 (N)')
+('theta62 (rad)', 'x2dot (m/s)', 'normal force N_F = -lambda1 (N)')
 """
 from __future__ import annotations
 
@@ -85,9 +85,9 @@ def quantity_label(name: str) -> str:
     elif name.endswith("_d"):
         text = name[:-2] + "dot"
     elif name == "N_front":
-        text = "front normal force N_F = -lambda1"
+        text = "normal force N_F = -lambda1"
     elif name == "N_rear":
-        text = "rear normal force N_R = -lambda2"
+        text = "normal force N_R = -lambda2"
     elif name.startswith("lam_"):
         i = CONSTRAINTS.index(name[4:])
         text = f"reaction -lambda{i + 1} ({name[4:]})"
@@ -182,9 +182,12 @@ def _grid(n, ncols, width=11.0, height=2.4, sharex=True):
     ncols = max(1, min(ncols, n))
     nrows = math.ceil(n / ncols)
     fig = Figure(figsize=(width, height * nrows + 0.6), layout="constrained")
-    axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False).ravel()
-    for ax in axes[n:]:
-        ax.set_visible(False)
+    grid = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
+    axes = grid.ravel()
+    for k in range(n, nrows * ncols):
+        axes[k].set_visible(False)
+        if nrows > 1:   # the panel above an empty slot is the bottom of its column
+            grid[nrows - 2, k % ncols].tick_params(labelbottom=True)
     return fig, list(axes[:n])
 
 
@@ -345,7 +348,7 @@ def overlay_figure(results, names, ncols=2, title=None):
     if not results:
         raise ValueError("overlay_figure needs at least one result")
     names = list(names)
-    fig, axes = _grid(len(names), ncols, height=2.5)
+    fig, axes = _grid(len(names), ncols, height=2.7)
     for ax, n in zip(axes, names):
         _overlay_panel(ax, results, n, "x-small")
     fig.suptitle(title or "; ".join(results), fontsize="medium")
