@@ -6,6 +6,7 @@ The build itself happens once per session in the ``built_book`` fixture (conftes
 import re
 from pathlib import Path
 
+import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,3 +91,136 @@ def test_widgets_are_not_run_on_the_static_site(built_book):
         text = (html / f"{f}.html").read_text()
         assert "application/vnd.jupyter.widget" not in text, f
     assert "Run this page live" in (html / "book" / "02_kinematics.html").read_text()
+
+
+# --- what a reader sees: code, outputs and downloads (issue 10) ---------------------------
+
+#: Widest code line of a chapter: it fits the article column at 1280 px (PEP 8's 79).
+MAX_CODE_LINE = 79
+FENCE = re.compile(r"^(`{3,}|~{3,})")
+
+
+def toc_sources():
+    """(page, path) of every page in _toc.yml that is a Markdown source."""
+    out = []
+    for f in toc_files():
+        path = ROOT / f"{f}.md"
+        if path.exists():
+            out.append((f, path))
+    return out
+
+
+def code_blocks(text):
+    """(first line number, lines) of every fenced block (code cells included) of a page."""
+    blocks, lines, i = [], text.splitlines(), 0
+    while i < len(lines):
+        m = FENCE.match(lines[i])
+        if not m:
+            i += 1
+            continue
+        fence, start, body = m.group(1), i + 1, []
+        i += 1
+        while i < len(lines) and not lines[i].startswith(fence):
+            body.append(lines[i])
+            i += 1
+        # options of a code cell (":tags: [...]") are not code
+        blocks.append((start + 1, [b for b in body if not re.match(r"^:\w+:", b)]))
+        i += 1
+    return blocks
+
+
+def is_notebook(path):
+    """A MyST notebook: its front matter declares a kernel."""
+    text = path.read_text()
+    return text.startswith("---") and "kernelspec:" in text.split("\n---", 1)[0]
+
+
+def test_code_lines_fit_the_column():
+    too_long = []
+    for page, path in toc_sources():
+        for start, body in code_blocks(path.read_text()):
+            for k, line in enumerate(body):
+                if len(line) > MAX_CODE_LINE:
+                    too_long.append(f"{path.name}:{start + k}: {len(line)} characters")
+    assert not too_long, "\n".join(too_long)
+
+
+#: What must not appear in an output: a traceback, a warning, a numpy scalar repr.
+BAD_OUTPUT = [
+    (re.compile(r"Traceback \(most recent call last\)"), "a Python traceback"),
+    (re.compile(r"\b[A-Z]\w*Warning\b"), "a Python warning"),
+    (re.compile(r"\bnp\.(?:float|int|complex|bool_)\w*\("), "a numpy scalar repr"),
+    (re.compile(r"\|\s*(?:-{3,}|&#8212;|&#8211;|\u2014|\u2013)+\s*\|"), "raw Markdown table"),
+]
+
+
+def test_outputs_have_no_traceback_warning_log_or_raw_markup(built_book):
+    _, _, html = built_book
+    problems = []
+    for f in toc_files():
+        text = (html / f"{f}.html").read_text()
+        if 'class="output stderr' in text:
+            problems.append(f"{f}: an output on stderr (a log line or a warning)")
+        for block in re.findall(r'<div class="cell_output docutils container">(.*?)'
+                                r'<div class="cell (?:docutils|tag)|<div class="cell_output|'
+                                r'(?=<section|</section>|</article>)', text, flags=re.S):
+            plain = re.sub(r"<[^>]+>", "", block)
+            for pattern, what in BAD_OUTPUT:
+                m = pattern.search(plain)
+                if m:
+                    problems.append(f"{f}: {what} in an output: {plain[max(0, m.start() - 40):m.end() + 40]!r}")
+    assert not problems, "\n".join(problems[:20])
+
+
+def test_every_notebook_page_offers_its_ipynb(built_book):
+    import nbformat
+    _, _, html = built_book
+    pages = [(f, p) for f, p in toc_sources() if is_notebook(p)]
+    assert len(pages) >= 10, pages     # chapters 1 to 10 at least
+    for page, path in pages:
+        name = Path(page).name
+        text = (html / f"{page}.html").read_text()
+        assert f"_sources/{page}.ipynb" in text, f"{page}: no .ipynb in the download menu"
+        ipynb = html / "_sources" / f"{page}.ipynb"
+        assert ipynb.exists(), f"{page}: the download link points at nothing"
+        nb = nbformat.read(ipynb, as_version=4)
+        nbformat.validate(nb)
+        code = [c.source for c in nb.cells if c.cell_type == "code"]
+        n_cells = path.read_text().count("```{code-cell}")
+        assert len(code) == n_cells, f"{name}: {len(code)} code cells, source has {n_cells}"
+        assert not any(c.get("outputs") for c in nb.cells if c.cell_type == "code")
+
+
+def _run_notebook(ipynb, folder):
+    """Execute a copy of the downloaded notebook alone in ``folder`` (a fresh kernel)."""
+    import nbformat
+    from nbclient import NotebookClient
+    nb = nbformat.read(ipynb, as_version=4)
+    client = NotebookClient(nb, timeout=600, kernel_name="python3",
+                            resources={"metadata": {"path": str(folder)}})
+    client.execute()
+    return nb
+
+
+@pytest.mark.slow
+def test_downloaded_notebooks_run_in_a_fresh_kernel(built_book, tmp_path):
+    """Each chapter's .ipynb, copied alone into an empty folder, runs top to bottom."""
+    import shutil
+    from concurrent.futures import ThreadPoolExecutor
+    _, _, html = built_book
+    notebooks = sorted((html / "_sources").rglob("*.ipynb"))
+    assert notebooks
+
+    def run(ipynb):
+        folder = tmp_path / ipynb.stem
+        folder.mkdir()
+        shutil.copy(ipynb, folder / ipynb.name)
+        try:
+            _run_notebook(folder / ipynb.name, folder)
+        except Exception as exc:  # report every notebook, not the first only
+            return f"{ipynb.name}: {type(exc).__name__}: {str(exc)[-800:]}"
+        return None
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        failures = [r for r in pool.map(run, notebooks) if r]
+    assert not failures, "\n\n".join(failures)
