@@ -24,8 +24,10 @@ book: $(STAMP)
 	$(VENV)/bin/jupyter-book build --all -W --keep-going --builder html .
 
 # `make lab`: JupyterLab on book/, where jupytext opens every chapter (.md) as a notebook by
-# default and jupyterlab-myst renders its MyST markup (admonitions, roles, equation labels).
+# default (.jupyter/labconfig sets the default viewer of Markdown files) and jupyterlab-myst
+# renders its MyST markup (admonitions, roles, equation labels).
 lab: $(STAMP)
+	JUPYTER_CONFIG_PATH=$(CURDIR)/.jupyter$${JUPYTER_CONFIG_PATH:+:$$JUPYTER_CONFIG_PATH} \
 	$(VENV)/bin/jupyter lab $(if $(filter 0,$(shell id -u)),--allow-root) \
 		--ServerApp.contents_manager_class=jupytext.TextFileContentsManager \
 		--LabApp.default_url=/lab/tree/01_why_escooters.md book

@@ -50,15 +50,17 @@ html:
   home_page_in_navbar: true
   extra_footer: "Runs offline: math is rendered by a bundled MathJax."
 
-# Launch buttons (Binder, Colab) are configured but stay off while no repository URL is set:
-# sphinx-book-theme builds their links from it. To switch them on, uncomment `repository`
-# and set the URL of the public repository (README, "Running the chapters live").
-# repository:
-#   url: https://github.com/OWNER/scooter
-#   branch: main
+# Launch buttons (Binder, Colab): ONE setting switches them on, the repository URL below.
+# While it is empty the pages have none (sphinx-book-theme builds their links from it, and
+# without it Jupyter Book would fall back to its own repository). Once it is set,
+# book/_ext/notebook_download.py fills in Binder (mybinder.org, which builds .binder/) and
+# Colab, opening JupyterLab. See README, "Running the chapters live".
+repository:
+  url: ""          # e.g. https://github.com/OWNER/scooter
+  branch: main
 launch_buttons:
-  binderhub_url: https://mybinder.org    # Binder builds .binder/ and opens JupyterLab
-  colab_url: https://colab.research.google.com
+  binderhub_url: ""
+  colab_url: ""
   notebook_interface: jupyterlab
   thebe: false
 

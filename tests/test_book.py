@@ -4,6 +4,7 @@ The build itself happens once per session in the ``built_book`` fixture (conftes
 """
 
 import re
+from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
@@ -97,6 +98,30 @@ def test_widgets_are_not_run_on_the_static_site(built_book):
 
 #: Widest code line of a chapter: it fits the article column at 1280 px (PEP 8's 79).
 MAX_CODE_LINE = 79
+
+#: Pages whose fixes are on another branch: ``{page: {check: reason}}``. A check listed here
+#: is expected to fail on that page (strict xfail), so the entry must be removed when the fix
+#: is merged: the check then passes and the strict xfail reports it.
+PENDING = {
+    "book/09_stability": {
+        "code_lines": "chapter 9 is reworked on its own branch (stability issue)",
+        "layout": "chapter 9 is reworked on its own branch (stability issue)",
+    },
+    "book/exercises": {
+        "layout": "the exercises page (two wide equations of exercise 4) is the grading "
+                  "engineer's: fixed on that branch",
+    },
+}
+
+
+def pages(check):
+    """The toc pages as pytest params, a pending page marked as an expected failure."""
+    out = []
+    for f in toc_files():
+        reason = PENDING.get(f, {}).get(check)
+        marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
+        out.append(pytest.param(f, marks=marks, id=Path(f).name))
+    return out
 FENCE = re.compile(r"^(`{3,}|~{3,})")
 
 
@@ -135,13 +160,14 @@ def is_notebook(path):
     return text.startswith("---") and "kernelspec:" in text.split("\n---", 1)[0]
 
 
-def test_code_lines_fit_the_column():
-    too_long = []
-    for page, path in toc_sources():
-        for start, body in code_blocks(path.read_text()):
-            for k, line in enumerate(body):
-                if len(line) > MAX_CODE_LINE:
-                    too_long.append(f"{path.name}:{start + k}: {len(line)} characters")
+@pytest.mark.parametrize("page", pages("code_lines"))
+def test_code_lines_fit_the_column(page):
+    path = ROOT / f"{page}.md"
+    if not path.exists():
+        pytest.skip(f"{page} is not a Markdown page")
+    too_long = [f"{path.name}:{start + k}: {len(line)} characters"
+                for start, body in code_blocks(path.read_text())
+                for k, line in enumerate(body) if len(line) > MAX_CODE_LINE]
     assert not too_long, "\n".join(too_long)
 
 
@@ -150,25 +176,49 @@ BAD_OUTPUT = [
     (re.compile(r"Traceback \(most recent call last\)"), "a Python traceback"),
     (re.compile(r"\b[A-Z]\w*Warning\b"), "a Python warning"),
     (re.compile(r"\bnp\.(?:float|int|complex|bool_)\w*\("), "a numpy scalar repr"),
-    (re.compile(r"\|\s*(?:-{3,}|&#8212;|&#8211;|\u2014|\u2013)+\s*\|"), "raw Markdown table"),
+    (re.compile(r"\|\s*:?(?:-{3,}|[\u2013\u2014]+):?\s*\|"), "raw Markdown table"),
 ]
 
 
-def test_outputs_have_no_traceback_warning_log_or_raw_markup(built_book):
+class _OutputText(HTMLParser):
+    """Collects the text of every ``div.cell_output`` and notes stderr outputs."""
+
+    def __init__(self):
+        super().__init__()
+        self.outputs, self.stderr, self._depth = [], 0, 0
+
+    def handle_starttag(self, tag, attrs):
+        classes = (dict(attrs).get("class") or "").split()
+        if tag == "div" and self._depth:
+            self._depth += 1
+        elif tag == "div" and "cell_output" in classes:
+            self._depth = 1
+            self.outputs.append("")
+        if self._depth and "stderr" in classes:
+            self.stderr += 1
+
+    def handle_endtag(self, tag):
+        if tag == "div" and self._depth:
+            self._depth -= 1
+
+    def handle_data(self, data):
+        if self._depth:
+            self.outputs[-1] += data
+
+
+@pytest.mark.parametrize("f", pages("outputs"))
+def test_outputs_have_no_traceback_warning_log_or_raw_markup(built_book, f):
     _, _, html = built_book
+    parser = _OutputText()
+    parser.feed((html / f"{f}.html").read_text())
     problems = []
-    for f in toc_files():
-        text = (html / f"{f}.html").read_text()
-        if 'class="output stderr' in text:
-            problems.append(f"{f}: an output on stderr (a log line or a warning)")
-        for block in re.findall(r'<div class="cell_output docutils container">(.*?)'
-                                r'<div class="cell (?:docutils|tag)|<div class="cell_output|'
-                                r'(?=<section|</section>|</article>)', text, flags=re.S):
-            plain = re.sub(r"<[^>]+>", "", block)
-            for pattern, what in BAD_OUTPUT:
-                m = pattern.search(plain)
-                if m:
-                    problems.append(f"{f}: {what} in an output: {plain[max(0, m.start() - 40):m.end() + 40]!r}")
+    if parser.stderr:
+        problems.append(f"{parser.stderr} outputs on stderr (log lines or warnings)")
+    for text in parser.outputs:
+        for pattern, what in BAD_OUTPUT:
+            m = pattern.search(text)
+            if m:
+                problems.append(f"{what}: {text[max(0, m.start() - 60):m.end() + 60]!r}")
     assert not problems, "\n".join(problems[:20])
 
 

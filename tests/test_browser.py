@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from test_book import toc_files
+from test_book import pages, toc_files
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
@@ -151,12 +151,13 @@ def open_page(browser, html, name):
 
 @pytest.mark.parametrize("name", toc_files())
 def test_page_renders(browser, built_book, name):
+    """MathJax rendered, images loaded, nothing failed to load, no console error."""
     returncode, _, html = built_book
     assert returncode == 0, "the book did not build"
     page, problems = open_page(browser, html, name)
     info = page.evaluate(INSPECT)
-    layout = page.evaluate(OVERFLOW)
-    all_text = page.evaluate(ALL_TEXT)
+    _LAYOUT[name] = {"layout": page.evaluate(OVERFLOW), "all_text": page.evaluate(ALL_TEXT),
+                     "text": info["text"]}
     SHOTS.mkdir(exist_ok=True)
     page.screenshot(path=str(SHOTS / f"{Path(name).name}.png"), full_page=True)
     page.close()
@@ -169,15 +170,44 @@ def test_page_renders(browser, built_book, name):
     assert "\\begin{" not in info["text"], "raw LaTeX in the visible text"
     broken = [i["src"] for i in info["images"] if not i["ok"]]
     assert not broken, broken
-    tables = [line for line in info["text"].splitlines() if RAW_TABLE.search(line)]
+
+
+#: What test_page_renders measured on each page (so that each page is opened once).
+_LAYOUT = {}
+
+
+def _layout(browser, html, name):
+    if name not in _LAYOUT:
+        page, _ = open_page(browser, html, name)
+        info = page.evaluate(INSPECT)
+        _LAYOUT[name] = {"layout": page.evaluate(OVERFLOW), "all_text": page.evaluate(ALL_TEXT),
+                         "text": info["text"]}
+        page.close()
+    return _LAYOUT[name]
+
+
+@pytest.mark.parametrize("name", pages("markup"))
+def test_page_has_no_raw_markup(browser, built_book, name):
+    """No Markdown table left as text (a ``|---|`` row) and no reST role printed as text."""
+    _, _, html = built_book
+    seen = _layout(browser, html, name)
+    tables = [line for line in seen["text"].splitlines() if RAW_TABLE.search(line)]
     assert not tables, f"raw Markdown table text on the page: {tables[:3]}"
-    roles = [line for line in all_text.splitlines() if RAW_ROLE.search(line)]
+    roles = [line for line in seen["all_text"].splitlines() if RAW_ROLE.search(line)]
     assert not roles, f"raw reST roles on the page: {roles[:3]}"
+
+
+@pytest.mark.parametrize("name", pages("layout"))
+def test_page_fits_the_column(browser, built_book, name):
+    """At 1280 px no element of the article column is wider than the column: no equation,
+    table, code line or output cut off or hidden behind a sideways scrollbar."""
+    _, _, html = built_book
+    layout = _layout(browser, html, name)["layout"]
     wide = layout["overflow"]
     assert not wide, (f"{len(wide)} elements wider than the {layout['columnWidth']} px column "
-                      f"at {VIEWPORT['width']} px: " + "; ".join(
-                          f"{w['tag']}.{w['cls']} in #{w['section']} ({w['why']}, +{w['excess']} px):"
-                          f" {w['text']!r}" for w in wide[:8]))
+                      f"at {VIEWPORT['width']} px:\n" + "\n".join(
+                          f"{w['tag']}.{w['cls']} in #{w['section']} ({w['why']}, "
+                          f"+{w['excess']} px): {w['text']!r}" for w in wide[:10]))
 
 
 SIMULATIONS = ROOT / "book" / "08_simulations.md"

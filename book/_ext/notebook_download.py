@@ -1,4 +1,4 @@
-"""Offer every notebook page of the book as a ``.ipynb`` download.
+"""Offer every notebook page of the book as a ``.ipynb`` download; switch launch buttons on.
 
 sphinx-book-theme shows a ``.ipynb`` entry in its download menu when the page
 context has ``ipynb_source`` (a path below ``_sources``), but only its launch
@@ -16,6 +16,37 @@ conversion of the source.
 """
 
 import os
+
+#: The hubs of the launch buttons, used once ``repository.url`` is set in _config.yml.
+LAUNCH_HUBS = {
+    "binderhub_url": "https://mybinder.org",
+    "colab_url": "https://colab.research.google.com",
+    "notebook_interface": "jupyterlab",
+}
+#: The repository Jupyter Book falls back to when none is configured (not this book's).
+_JB_DEFAULT_REPOSITORY = "executablebooks/jupyter-book"
+
+
+def switch_launch_buttons(app, config):
+    """Launch buttons on exactly when the book's repository URL is set.
+
+    With a repository, empty hub entries of ``launch_buttons`` get :data:`LAUNCH_HUBS`;
+    without one (or with Jupyter Book's fallback URL), every hub is cleared, so no page
+    links a notebook in somebody else's repository.
+    """
+    opts = config.html_theme_options
+    url = opts.get("repository_url") or ""
+    buttons = dict(opts.get("launch_buttons") or {})
+    if url and _JB_DEFAULT_REPOSITORY not in url:
+        for key, value in LAUNCH_HUBS.items():
+            if not buttons.get(key):
+                buttons[key] = value
+    else:
+        for key in ("binderhub_url", "jupyterhub_url", "colab_url", "deepnote_url",
+                    "jupyterlite_url"):
+            buttons[key] = ""
+        buttons["thebe"] = False
+    opts["launch_buttons"] = buttons
 
 #: Attribute of the Sphinx app holding the notebook pages written: docname -> source path.
 _NOTEBOOKS = "_scooter_notebook_pages"
@@ -60,6 +91,7 @@ def write_notebooks(app, exc):
 
 def setup(app):
     setattr(app, _NOTEBOOKS, {})
+    app.connect("config-inited", switch_launch_buttons)
     # Before the theme's add_header_buttons (priority 501), which reads ipynb_source.
     app.connect("html-page-context", set_ipynb_source, priority=400)
     app.connect("build-finished", write_notebooks)
