@@ -1,6 +1,7 @@
 # Jupyter Book v1 configuration for "The electric kick scooter".
 # Build:  make book   (jupyter-book build -W --keep-going . -> _build/html)
 # Live:   make lab    (jupyter lab with jupytext: the .md chapters open as notebooks)
+# Every notebook page offers its .ipynb (converted from the MyST source) in the download menu.
 title: "The electric kick scooter: multibody dynamics"
 author: "The scooter book authors"
 copyright: "2026"
@@ -49,23 +50,28 @@ html:
   home_page_in_navbar: true
   extra_footer: "Runs offline: math is rendered by a bundled MathJax."
 
-# No repository URL is configured, so the book has no launch (Binder/Colab) buttons.
-# To enable them, set the repository and a hub, for example:
-# repository:
-#   url: https://github.com/OWNER/scooter-book
-#   branch: main
-# launch_buttons:
-#   binderhub_url: https://mybinder.org
-#   notebook_interface: jupyterlab
+# Launch buttons (Binder, Colab): ONE setting switches them on, the repository URL below.
+# While it is empty the pages have none (sphinx-book-theme builds their links from it, and
+# without it Jupyter Book would fall back to its own repository). Once it is set,
+# book/_ext/notebook_download.py fills in Binder (mybinder.org, which builds .binder/) and
+# Colab, opening JupyterLab. See README, "Running the chapters live".
+repository:
+  url: ""          # e.g. https://github.com/OWNER/scooter
+  branch: main
 launch_buttons:
   binderhub_url: ""
+  colab_url: ""
+  notebook_interface: jupyterlab
   thebe: false
 
 sphinx:
   local_extensions:
     offline_mathjax: book/_ext
     dedupe_scripts: book/_ext
+    notebook_download: book/_ext
   config:
+    # Markdown() outputs are rendered as MyST (CommonMark has no tables).
+    nb_render_markdown_format: myst
     html_static_path: ["book/_static"]
     html_css_files: ["scooter.css"]
     bibtex_default_style: unsrt

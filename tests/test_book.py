@@ -4,8 +4,10 @@ The build itself happens once per session in the ``built_book`` fixture (conftes
 """
 
 import re
+from html.parser import HTMLParser
 from pathlib import Path
 
+import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,3 +92,185 @@ def test_widgets_are_not_run_on_the_static_site(built_book):
         text = (html / f"{f}.html").read_text()
         assert "application/vnd.jupyter.widget" not in text, f
     assert "Run this page live" in (html / "book" / "02_kinematics.html").read_text()
+
+
+# --- what a reader sees: code, outputs and downloads (issue 10) ---------------------------
+
+#: Widest code line of a chapter: it fits the article column at 1280 px (PEP 8's 79).
+MAX_CODE_LINE = 79
+
+#: Pages whose fixes are on another branch: ``{page: {check: reason}}``. A check listed here
+#: is expected to fail on that page (strict xfail), so the entry must be removed when the fix
+#: is merged: the check then passes and the strict xfail reports it.
+PENDING = {
+    "book/09_stability": {
+        "code_lines": "chapter 9 is reworked on its own branch (stability issue)",
+        "layout": "chapter 9 is reworked on its own branch (stability issue)",
+    },
+    "book/exercises": {
+        "layout": "the exercises page (two wide equations of exercise 4) is the grading "
+                  "engineer's: fixed on that branch",
+    },
+}
+
+
+def pages(check):
+    """The toc pages as pytest params, a pending page marked as an expected failure."""
+    out = []
+    for f in toc_files():
+        reason = PENDING.get(f, {}).get(check)
+        marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
+        out.append(pytest.param(f, marks=marks, id=Path(f).name))
+    return out
+FENCE = re.compile(r"^(`{3,}|~{3,})")
+
+
+def toc_sources():
+    """(page, path) of every page in _toc.yml that is a Markdown source."""
+    out = []
+    for f in toc_files():
+        path = ROOT / f"{f}.md"
+        if path.exists():
+            out.append((f, path))
+    return out
+
+
+def code_blocks(text):
+    """(first line number, lines) of every fenced block (code cells included) of a page."""
+    blocks, lines, i = [], text.splitlines(), 0
+    while i < len(lines):
+        m = FENCE.match(lines[i])
+        if not m:
+            i += 1
+            continue
+        fence, start, body = m.group(1), i + 1, []
+        i += 1
+        while i < len(lines) and not lines[i].startswith(fence):
+            body.append(lines[i])
+            i += 1
+        # options of a code cell (":tags: [...]") are not code
+        blocks.append((start + 1, [b for b in body if not re.match(r"^:\w+:", b)]))
+        i += 1
+    return blocks
+
+
+def is_notebook(path):
+    """A MyST notebook: its front matter declares a kernel."""
+    text = path.read_text()
+    return text.startswith("---") and "kernelspec:" in text.split("\n---", 1)[0]
+
+
+@pytest.mark.parametrize("page", pages("code_lines"))
+def test_code_lines_fit_the_column(page):
+    path = ROOT / f"{page}.md"
+    if not path.exists():
+        pytest.skip(f"{page} is not a Markdown page")
+    too_long = [f"{path.name}:{start + k}: {len(line)} characters"
+                for start, body in code_blocks(path.read_text())
+                for k, line in enumerate(body) if len(line) > MAX_CODE_LINE]
+    assert not too_long, "\n".join(too_long)
+
+
+#: What must not appear in an output: a traceback, a warning, a numpy scalar repr.
+BAD_OUTPUT = [
+    (re.compile(r"Traceback \(most recent call last\)"), "a Python traceback"),
+    (re.compile(r"\b[A-Z]\w*Warning\b"), "a Python warning"),
+    (re.compile(r"\bnp\.(?:float|int|complex|bool_)\w*\("), "a numpy scalar repr"),
+    (re.compile(r"\|\s*:?(?:-{3,}|[\u2013\u2014]+):?\s*\|"), "raw Markdown table"),
+]
+
+
+class _OutputText(HTMLParser):
+    """Collects the text of every ``div.cell_output`` and notes stderr outputs."""
+
+    def __init__(self):
+        super().__init__()
+        self.outputs, self.stderr, self._depth = [], 0, 0
+
+    def handle_starttag(self, tag, attrs):
+        classes = (dict(attrs).get("class") or "").split()
+        if tag == "div" and self._depth:
+            self._depth += 1
+        elif tag == "div" and "cell_output" in classes:
+            self._depth = 1
+            self.outputs.append("")
+        if self._depth and "stderr" in classes:
+            self.stderr += 1
+
+    def handle_endtag(self, tag):
+        if tag == "div" and self._depth:
+            self._depth -= 1
+
+    def handle_data(self, data):
+        if self._depth:
+            self.outputs[-1] += data
+
+
+@pytest.mark.parametrize("f", pages("outputs"))
+def test_outputs_have_no_traceback_warning_log_or_raw_markup(built_book, f):
+    _, _, html = built_book
+    parser = _OutputText()
+    parser.feed((html / f"{f}.html").read_text())
+    problems = []
+    if parser.stderr:
+        problems.append(f"{parser.stderr} outputs on stderr (log lines or warnings)")
+    for text in parser.outputs:
+        for pattern, what in BAD_OUTPUT:
+            m = pattern.search(text)
+            if m:
+                problems.append(f"{what}: {text[max(0, m.start() - 60):m.end() + 60]!r}")
+    assert not problems, "\n".join(problems[:20])
+
+
+def test_every_notebook_page_offers_its_ipynb(built_book):
+    import nbformat
+    _, _, html = built_book
+    pages = [(f, p) for f, p in toc_sources() if is_notebook(p)]
+    assert len(pages) >= 10, pages     # chapters 1 to 10 at least
+    for page, path in pages:
+        name = Path(page).name
+        text = (html / f"{page}.html").read_text()
+        assert f"_sources/{page}.ipynb" in text, f"{page}: no .ipynb in the download menu"
+        ipynb = html / "_sources" / f"{page}.ipynb"
+        assert ipynb.exists(), f"{page}: the download link points at nothing"
+        nb = nbformat.read(ipynb, as_version=4)
+        nbformat.validate(nb)
+        code = [c.source for c in nb.cells if c.cell_type == "code"]
+        n_cells = path.read_text().count("```{code-cell}")
+        assert len(code) == n_cells, f"{name}: {len(code)} code cells, source has {n_cells}"
+        assert not any(c.get("outputs") for c in nb.cells if c.cell_type == "code")
+
+
+def _run_notebook(ipynb, folder):
+    """Execute a copy of the downloaded notebook alone in ``folder`` (a fresh kernel)."""
+    import nbformat
+    from nbclient import NotebookClient
+    nb = nbformat.read(ipynb, as_version=4)
+    client = NotebookClient(nb, timeout=600, kernel_name="python3",
+                            resources={"metadata": {"path": str(folder)}})
+    client.execute()
+    return nb
+
+
+@pytest.mark.slow
+def test_downloaded_notebooks_run_in_a_fresh_kernel(built_book, tmp_path):
+    """Each chapter's .ipynb, copied alone into an empty folder, runs top to bottom."""
+    import shutil
+    from concurrent.futures import ThreadPoolExecutor
+    _, _, html = built_book
+    notebooks = sorted((html / "_sources").rglob("*.ipynb"))
+    assert notebooks
+
+    def run(ipynb):
+        folder = tmp_path / ipynb.stem
+        folder.mkdir()
+        shutil.copy(ipynb, folder / ipynb.name)
+        try:
+            _run_notebook(folder / ipynb.name, folder)
+        except Exception as exc:  # report every notebook, not the first only
+            return f"{ipynb.name}: {type(exc).__name__}: {str(exc)[-800:]}"
+        return None
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        failures = [r for r in pool.map(run, notebooks) if r]
+    assert not failures, "\n\n".join(failures)
