@@ -102,16 +102,7 @@ MAX_CODE_LINE = 79
 #: Pages whose fixes are on another branch: ``{page: {check: reason}}``. A check listed here
 #: is expected to fail on that page (strict xfail), so the entry must be removed when the fix
 #: is merged: the check then passes and the strict xfail reports it.
-PENDING = {
-    "book/09_stability": {
-        "code_lines": "chapter 9 is reworked on its own branch (stability issue)",
-        "layout": "chapter 9 is reworked on its own branch (stability issue)",
-    },
-    "book/exercises": {
-        "layout": "the exercises page (two wide equations of exercise 4) is the grading "
-                  "engineer's: fixed on that branch",
-    },
-}
+PENDING = {}
 
 
 def pages(check):
