@@ -24,7 +24,8 @@ the front frame (steer axis tilted back by ``lambda``), ``thetaR, thetaF`` the
 wheel rotations relative to their frames and ``xiR, xiF`` the contact
 coordinates. Constraints (m = 8): ``rPR_z, tLR_z, rPF_z, tLF_z`` (holonomic) and
 ``vPR_x, vPR_y, vPF_x, vPF_y`` (nonholonomic): three degrees of freedom of
-speed (roll, steer, forward).
+speed (roll, steer, forward). The one input is the benchmark's steer torque
+``T_delta`` (N m, to the right positive like ``delta``).
 
 >>> bicycle_parameters()["w"]
 1.02
@@ -184,6 +185,12 @@ def build_bicycle() -> MultibodySystem:
                                             ("H", FH, rH, p["mH"], IH), ("F", FF, rF_c, p["mF"], IF)):
         bodies[name] = system.add_body(RigidBody(name, frame, pos, mass, inertia))
     system.add_gravity(p["g"])
+    # The benchmark's steer torque T_delta (book section 11.2): delta turns the
+    # front frame about -z_H, so (0, 0, -T) on H and the reaction
+    # Ry(-lambda) (0, 0, T) on B (B axes) give a generalised force T on delta.
+    T_delta = system.add_input(sp.Symbol("T_delta"))
+    bodies["H"].add_moment([0, 0, -T_delta])
+    bodies["B"].add_moment([-sp.sin(lam) * T_delta, 0, sp.cos(lam) * T_delta])
 
     rear = KnifeEdgeWheel(bodies["R"], rR, xiR, q, qd)
     front = KnifeEdgeWheel(bodies["F"], rF, xiF, q, qd)

@@ -16,7 +16,11 @@ C7 = phi82 - phi82_ref(t), C8 = theta82 - theta82_ref(t)`` (holonomic) and
 The rider is locked to the deck when the prescribed motions ``phi82_ref`` and
 ``theta82_ref`` are zero; the rider scenarios make them sinusoids, which turns
 C7 or C8 into a rheonomic constraint. The drive torque ``tau`` on the front
-wheel (reaction on the slider) is an input.
+wheel (reaction on the slider) is an input, and so is the rider's steer torque
+``T_delta`` between the deck and the stem (book chapter 11), the last input:
+
+``u = [tau, phi82_ref, phi82_ref_d, phi82_ref_dd, theta82_ref, theta82_ref_d,
+theta82_ref_dd, T_delta]``.
 
 >>> scooter_model().n
 17
@@ -31,12 +35,15 @@ from .parameters import PARAMETER_NAMES
 from .system import MultibodySystem
 from .wheels import ToroidalWheel
 
-__all__ = ["COORDINATES", "CONSTRAINTS", "BODIES", "build_scooter", "scooter_model", "symbols"]
+__all__ = ["COORDINATES", "CONSTRAINTS", "BODIES", "INPUTS", "build_scooter", "scooter_model",
+           "symbols"]
 
 COORDINATES = ("x2", "y2", "z2", "psi2", "theta2", "phi2", "phi82", "theta82", "theta62",
                "theta76", "delta", "s43", "theta54", "xi5", "xi7", "eta5", "eta7")
 CONSTRAINTS = ("rPF_z", "rPR_z", "tLF_z", "tTF_z", "tLR_z", "tTR_z", "phi82", "theta82",
                "vPF_x", "vPF_y", "vPR_x", "vPR_y")
+INPUTS = ("tau", "phi82_ref", "phi82_ref_d", "phi82_ref_dd", "theta82_ref", "theta82_ref_d",
+          "theta82_ref_dd", "T_delta")
 BODIES = ("2", "3", "4", "5", "6", "7", "8")
 BODY_NAMES = {"2": "deck", "3": "stem and handlebar", "4": "front slider", "5": "front wheel",
               "6": "rear swing arm", "7": "rear wheel", "8": "rider"}
@@ -114,6 +121,13 @@ def build_scooter() -> MultibodySystem:
     for name, expr in zip(CONSTRAINTS[:8], [hf[0], hr[0], hf[1], hf[2], hr[1], hr[2],
                                             phi82 - phi82_ref, theta82 - theta82_ref]):
         system.add_holonomic_constraint(name, expr)
+    # The rider's steer torque (section 11.1): (0, 0, T) about the stem's z3
+    # (the steer axis) on body 3, the reaction on the deck. A3 = A2 Ry Rz(delta)
+    # and Rz(delta) leaves z3 alone, so in deck axes the reaction is
+    # -Ry(2 pi - lambda) (0, 0, T): a generalised force T on delta only.
+    T_delta = system.add_input(sp.Symbol("T_delta"))
+    body["3"].add_moment([0, 0, T_delta])
+    body["2"].add_moment([sp.sin(p["lambda"]) * T_delta, 0, -sp.cos(p["lambda"]) * T_delta])
     for name, expr in zip(CONSTRAINTS[8:], front.nonholonomic_constraints()
                           + rear.nonholonomic_constraints()):
         system.add_nonholonomic_constraint(name, expr)

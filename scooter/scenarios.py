@@ -8,11 +8,19 @@ scenario                what changes                          duration
 ``brake``               brake torque ``tau = -K t`` (K = 1)   10 s
 ``rider-pitch``         ``theta82 = A sin(w t)``, (0.2, 2)    10 s
 ``rider-roll``          ``phi82 = A sin(w t)``, (0.05, 0.5)   4 s
+``lane-change``         a lateral offset of 1 m (chapter 11)  8 s
+``turn``                a steady turn of radius 10 m (ch. 11) 10 s
 ======================  ====================================  ========
 
 All start at ``v = 5 m/s``. The thesis plots the rider-roll runs over 2 s; the
 default duration here is 4 s so that the fall of the gentler setting is seen
-(a run stops when the scooter falls anyway).
+(a run stops when the scooter falls anyway). The last two need the rider's
+steer torque: a balance controller of :mod:`scooter.control` with an outer
+loop on heading and lateral position.
+
+A scenario may carry a ``controller`` (:class:`scooter.control.Controller`):
+the input vector is then the scenario's open-loop inputs plus the
+controller's, evaluated at each state (:meth:`Scenario.inputs_at`).
 """
 from __future__ import annotations
 
@@ -21,7 +29,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-__all__ = ["Scenario", "SCENARIOS", "get_scenario", "scenario_names"]
+from .model import INPUTS
+
+__all__ = ["Scenario", "SCENARIOS", "NEEDS_CONTROLLER", "get_scenario", "scenario_names"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +53,10 @@ class Scenario:
     omega: float = 0.0
     rider_axis: str = ""      # "", "pitch" or "roll"
     thesis_settings: tuple = ()
+    roll_rate: float = 0.0    # initial deck roll rate phi2dot(0), rad/s
+    offset: float = 0.0       # lane change: lateral offset, m
+    radius: float = 0.0       # turn: radius, m (positive: to the left)
+    controller: object = None  # a scooter.control.Controller, or None
 
     def torque(self, t: float) -> float:
         """Drive (+) or brake (-) torque on the front wheel at time t, N m."""
@@ -54,13 +68,24 @@ class Scenario:
         return A * math.sin(w * t), A * w * math.cos(w * t), -A * w * w * math.sin(w * t)
 
     def inputs(self, t: float) -> np.ndarray:
-        """The model's input vector ``[tau, phi82_ref, _d, _dd, theta82_ref, _d, _dd]`` at t."""
-        u = np.zeros(7)
+        """The open-loop input vector at t, in the order of :data:`~scooter.model.INPUTS`.
+
+        ``[tau, phi82_ref, _d, _dd, theta82_ref, _d, _dd, T_delta]``; the steer
+        torque ``T_delta`` is zero here (only a controller sets it).
+        """
+        u = np.zeros(len(INPUTS))
         u[0] = self.torque(t)
         if self.rider_axis == "roll":
             u[1:4] = self.rider_motion(t)
         elif self.rider_axis == "pitch":
             u[4:7] = self.rider_motion(t)
+        return u
+
+    def inputs_at(self, t: float, q, qd) -> np.ndarray:
+        """The input vector at ``(t, q, qd)``: :meth:`inputs` plus the controller's."""
+        u = self.inputs(t)
+        if self.controller is not None:
+            u += self.controller(t, q, qd)
         return u
 
     def validated(self) -> "Scenario":
@@ -70,6 +95,10 @@ class Scenario:
             ("torque_slope", self.torque_slope, lambda x: 0 <= x <= 100, "in [0, 100] N m/s"),
             ("amplitude", self.amplitude, lambda x: abs(x) < math.pi / 2, "in (-pi/2, pi/2) rad"),
             ("omega", self.omega, lambda x: 0 <= x <= 100, "in [0, 100] rad/s"),
+            ("roll_rate", self.roll_rate, lambda x: abs(x) <= 5, "in [-5, 5] rad/s"),
+            ("offset", self.offset, lambda x: abs(x) <= 10, "in [-10, 10] m"),
+            ("radius", self.radius, lambda x: x == 0 or 3 <= abs(x) <= 1000,
+             "in [3, 1000] m in size (negative: a turn to the right)"),
         ]
         for name, value, ok, text in checks:
             if not isinstance(value, (int, float)) or not math.isfinite(value) or not ok(value):
@@ -89,7 +118,13 @@ SCENARIOS = {
     "rider-roll": Scenario("rider-roll", "rider leaning phi82 = A sin(w t)", 4.0,
                            amplitude=0.05, omega=0.5, rider_axis="roll",
                            thesis_settings=((0.05, 0.5), (0.5, 1.0))),
+    "lane-change": Scenario("lane-change", "a lateral offset reached and held by steering",
+                            8.0, offset=1.0),
+    "turn": Scenario("turn", "a steady turn at a given radius", 10.0, radius=10.0),
 }
+
+#: Scenarios that cannot be run without a steer-torque controller (chapter 11).
+NEEDS_CONTROLLER = ("lane-change", "turn")
 
 
 def scenario_names():
@@ -103,7 +138,8 @@ def get_scenario(name: str, **changes) -> Scenario:
     """
     if name not in SCENARIOS:
         raise ValueError(f"unknown scenario {name!r}; choose one of: {', '.join(SCENARIOS)}")
-    allowed = {"t_end", "speed", "torque_slope", "amplitude", "omega"}
+    allowed = {"t_end", "speed", "torque_slope", "amplitude", "omega", "roll_rate", "offset",
+               "radius"}
     changes = {k: v for k, v in changes.items() if v is not None}
     unknown = set(changes) - allowed
     if unknown:

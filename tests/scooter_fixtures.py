@@ -21,4 +21,4 @@ def lambdify_backend(model):
 @pytest.fixture(scope="session")
 def thesis_state(lambdify_backend):
     """``(q0, qd0)`` of the thesis' initial conditions at v = 5 m/s."""
-    return scooter_initial_state(lambdify_backend, Parameters(), 5.0, np.zeros(7))
+    return scooter_initial_state(lambdify_backend, Parameters(), 5.0, np.zeros(8))

@@ -41,7 +41,7 @@ def test_rider_pitch_initial_rate(lambdify_backend):
 
 def test_constraints_hold_at_the_initial_state(lambdify_backend, thesis_state):
     q0, qd0 = thesis_state
-    res = lambdify_backend.residuals(0.0, q0, qd0, Parameters().vector(), np.zeros(7))
+    res = lambdify_backend.residuals(0.0, q0, qd0, Parameters().vector(), np.zeros(8))
     assert np.abs(res).max() < 1e-12
 
 
@@ -67,4 +67,4 @@ def test_unphysical_solution_is_refused(lambdify_backend):
     """A near-horizontal steer axis makes Newton converge with the deck below the ground."""
     params = Parameters(**{"lambda": 1.5})
     with pytest.raises(InitialConditionError, match=r"deck \(body 2\) below the ground"):
-        scooter_initial_state(lambdify_backend, params, 5.0, np.zeros(7))
+        scooter_initial_state(lambdify_backend, params, 5.0, np.zeros(8))

@@ -55,7 +55,7 @@ def test_scooter_mass_matrix_is_symmetric_and_gives_kinetic_energy(lambdify_back
     be = lambdify_backend
     q0, qd0 = thesis_state
     p = Parameters().vector()
-    u = np.zeros(7)
+    u = np.zeros(8)
     rng = np.random.default_rng(3)
     q = q0 + 0.05 * rng.standard_normal(17)
     qd = rng.standard_normal(17)
@@ -78,5 +78,5 @@ def test_static_equilibrium_forces_balance_weight(lambdify_backend, thesis_state
     be = lambdify_backend
     q0, _ = thesis_state
     p = Parameters().vector()
-    _, f = be.mass_matrix_and_forces(0.0, q0, np.zeros(17), p, np.zeros(7))
+    _, f = be.mass_matrix_and_forces(0.0, q0, np.zeros(17), p, np.zeros(8))
     assert np.isclose(f[2], -87.25 * 9.81, rtol=1e-12)

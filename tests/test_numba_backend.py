@@ -45,7 +45,7 @@ def _random_states(sc, q0, qd0, count, seed):
         q = q0 + rng.normal(scale=0.05, size=q0.size)
         qd = qd0 + rng.normal(scale=0.5, size=qd0.size)
         t = rng.uniform(0.0, sc.t_end)
-        u = sc.inputs(t) + rng.normal(scale=0.5, size=7)
+        u = sc.inputs(t) + rng.normal(scale=0.5, size=8)
         yield t, q, qd, u
 
 
@@ -115,12 +115,12 @@ def test_singular_matrix_raises_like_numpy(numba_backend, model):
     p = np.zeros(len(model.parameters))         # no mass, no geometry: M = 0 and D = 0
     q = np.zeros(17)
     with pytest.raises(np.linalg.LinAlgError):
-        numba_backend.accelerations(0.0, q, q, p, np.zeros(7))
+        numba_backend.accelerations(0.0, q, q, p, np.zeros(8))
 
 
 def test_rhs_is_fast(numba_backend, lambdify_backend):
     sc, p, q0, qd0 = _initial(numba_backend, "constant-speed")
-    y, u = np.concatenate([q0, qd0]), np.zeros(7)
+    y, u = np.concatenate([q0, qd0]), np.zeros(8)
     times = []
     for _ in range(2000):
         t0 = time.perf_counter()
@@ -246,8 +246,8 @@ def test_fresh_process_loads_caches_and_survives_a_corrupt_numba_cache(model, nu
             "from scooter.initial import scooter_initial_state\n"
             "from scooter.parameters import Parameters\n"
             "be = get_backend('numba')\n"
-            "q0, qd0 = scooter_initial_state(be, Parameters(), 5.0, np.zeros(7))\n"
-            "dy = be.rhs(0.0, np.concatenate([q0, qd0]), Parameters().vector(), np.zeros(7))\n"
+            "q0, qd0 = scooter_initial_state(be, Parameters(), 5.0, np.zeros(8))\n"
+            "dy = be.rhs(0.0, np.concatenate([q0, qd0]), Parameters().vector(), np.zeros(8))\n"
             "print(dy.shape, time.perf_counter() - t0)\n")
     env = dict(os.environ, SCOOTER_CACHE_DIR=str(tmp_path / "cache"))
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
@@ -299,7 +299,7 @@ def test_rhs_agrees_with_lambdify_far_from_upright(numba_backend, lambdify_backe
     for _ in range(20):
         q = q0 + rng.normal(scale=0.5, size=q0.size)
         qd = qd0 + rng.normal(scale=0.5, size=qd0.size)
-        u = rng.normal(scale=0.5, size=7)
+        u = rng.normal(scale=0.5, size=8)
         Mq, _ = numba_backend.mass_matrix_and_forces(0.0, q, qd, p, u)
         D = numba_backend.constraint_terms(0.0, q, qd, p, u)[1]
         refused += not solve(Mq, D, np.zeros(Mq.shape[0] + D.shape[0]))
