@@ -10,6 +10,11 @@ For each backend, in one run:
     1001 output samples with their post-processing) with warm caches, and the
     integrator's numbers of steps and right-hand sides (``us_per_step`` =
     integration time per step);
+``controlled_run_s``, ``controlled_n_steps``
+    wall time of a controlled run: ``rider-roll`` (A = 0.05 rad, w = 0.5 rad/s)
+    over 10 s (or ``--t-end``) kept up by the ``lqr`` steer-torque controller
+    (book chapter 11), designed once beforehand (the design is not timed); on the
+    numba backend the controller runs inside the compiled integrator;
 ``cold_start_s``
     a fresh process with an empty cache folder: import, derive the model,
     generate and compile (or lambdify), first right-hand side;
@@ -44,6 +49,7 @@ import numpy as np
 __all__ = ["add_arguments", "run", "benchmark", "machine_info", "start_time"]
 
 SCENARIO = "constant-speed"
+CONTROLLED_SCENARIO = "rider-roll"
 
 _START_CODE = """\
 import time
@@ -156,8 +162,13 @@ def benchmark(names, calls=2000, t_end=None, cold_start=True, starts=True, say=p
     from .backends import get_backend
     from .model import scooter_model
     from .simulate import simulate
+    from .control import make_controller
+    from .parameters import Parameters
+    from .scenarios import get_scenario
     machine = machine_info()
     model = scooter_model(progress=False)
+    controlled = get_scenario(CONTROLLED_SCENARIO, t_end=t_end if t_end is not None else 10.0)
+    controller = make_controller("lqr", controlled, Parameters())
     results = {}
     for name in names:
         say(f"[bench] {name}: building the backend (warm caches)")
@@ -176,6 +187,15 @@ def benchmark(names, calls=2000, t_end=None, cold_start=True, starts=True, say=p
         }
         say(f"[bench] {name}: {meta['wall_time_s']:.3f} s for {res.t[-1]:g} s simulated "
             f"({meta['n_steps']} steps, {meta['n_rhs']} right-hand sides)")
+        res = simulate(controlled, controller=controller, backend=name, model=model,
+                       progress=False)
+        if res.fell:
+            raise RuntimeError(f"backend {name!r}: the controlled {CONTROLLED_SCENARIO} run "
+                               f"fell at {res.fell_at:.3f} s")
+        results[name]["controlled_run_s"] = res.meta["wall_time_s"]
+        results[name]["controlled_n_steps"] = res.meta["n_steps"]
+        say(f"[bench] {name}: controlled {CONTROLLED_SCENARIO} (lqr) "
+            f"{res.meta['wall_time_s']:.3f} s for {res.t[-1]:g} s simulated")
     if starts:
         for name in names:
             folder = Path(tempfile.mkdtemp(prefix="scooter-bench-")) if cold_start else None
@@ -193,7 +213,8 @@ def benchmark(names, calls=2000, t_end=None, cold_start=True, starts=True, say=p
     ratios = {}
     if "lambdify" in results and "numba" in results:
         a, b = results["lambdify"], results["numba"]
-        ratios = {"rhs": a["rhs_us"] / b["rhs_us"], "run": a["run_s"] / b["run_s"]}
+        ratios = {"rhs": a["rhs_us"] / b["rhs_us"], "run": a["run_s"] / b["run_s"],
+                  "controlled_run": a["controlled_run_s"] / b["controlled_run_s"]}
         if a["cold_start_s"] and b["cold_start_s"]:
             ratios["cold_start"] = a["cold_start_s"] / b["cold_start_s"]
         if a["warm_start_s"] and b["warm_start_s"]:
@@ -213,12 +234,13 @@ def format_table(data) -> str:
         return "-".rjust(width) if v is None else format(v, spec)
 
     head = (f"{'backend':<10} {'rhs_us':>9} {'run_s':>8} {'n_steps':>8} {'n_rhs':>7} "
-            f"{'us/step':>9} {'cold_s':>7} {'warm_s':>7}")
+            f"{'us/step':>9} {'cold_s':>7} {'warm_s':>7} {'ctrl_s':>7}")
     lines = [head, "-" * len(head)]
     for name, r in data["backends"].items():
         lines.append(f"{name:<10} {fmt(r['rhs_us'], '9.2f')} {fmt(r['run_s'], '8.3f')} "
                      f"{r['n_steps']:>8} {r['n_rhs']:>7} {fmt(r['us_per_step'], '9.1f')} "
-                     f"{fmt(r['cold_start_s'], '7.1f')} {fmt(r['warm_start_s'], '7.2f')}")
+                     f"{fmt(r['cold_start_s'], '7.1f')} {fmt(r['warm_start_s'], '7.2f')} "
+                     f"{fmt(r.get('controlled_run_s'), '7.3f')}")
     rat = data["ratios"]
     if rat:
         parts = [f"{k.replace('_', ' ')} {v:.1f}x" for k, v in rat.items()]

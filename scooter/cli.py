@@ -7,6 +7,7 @@ Commands
 ``bench``              benchmark the backends (module :mod:`scooter.bench`)
 ``animate SCENARIO``   write a 3-D animation (module :mod:`scooter.animation`)
 ``stability``          eigenvalues versus speed (module :mod:`scooter.stability`)
+``control``            closed-loop eigenvalues versus speed (module :mod:`scooter.control`)
 
 Exit status: 0 on success (a detected fall is a success), 2 with a one-line
 message on bad input.
@@ -26,6 +27,7 @@ PLUGINS = {
     "bench": ("scooter.bench", "benchmark the registered backends"),
     "animate": ("scooter.animation", "animate a scenario to HTML, GIF or MP4"),
     "stability": ("scooter.stability", "linearised eigenvalues versus speed"),
+    "control": ("scooter.control", "steer-torque control: closed-loop eigenvalues vs speed"),
 }
 
 
@@ -77,6 +79,42 @@ def add_simulation_arguments(parser, scenario=True):
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="change a physical parameter (names of the book's parameter table)")
     parser.add_argument("--quiet", action="store_true", help="no progress messages")
+    # the rider's steer-torque controller (book chapter 11)
+    parser.add_argument("--controller", default=None, choices=["none", "lqr", "roll-rate"],
+                        help="steer-torque controller (default: lqr for lane-change and turn, "
+                             "none otherwise)")
+    parser.add_argument("--gain", type=float, default=None,
+                        help="roll-rate gain k in T_delta = k phidot, N m s/rad")
+    parser.add_argument("--torque-limit", type=float, default=None, metavar="N",
+                        help="steer-torque limit, N m (default 10)")
+    parser.add_argument("--offset", type=float, default=None, metavar="M",
+                        help="lane-change lateral offset, m (default 1)")
+    parser.add_argument("--radius", type=float, default=None, metavar="M",
+                        help="turn radius, m (default 10; negative: to the right)")
+    parser.add_argument("--roll-rate", type=float, default=None, metavar="W",
+                        help="initial deck roll rate, rad/s")
+
+
+def _control_kwargs(args):
+    """The controller options of ``simulate``, checked (book chapter 11)."""
+    for name in ("gain", "torque_limit", "offset", "radius", "roll_rate"):
+        value = getattr(args, name, None)
+        if value is not None and not math.isfinite(value):
+            raise UsageError(f"--{name.replace('_', '-')} must be a finite number, got {value}")
+    if args.torque_limit is not None and not args.torque_limit > 0:
+        raise UsageError(f"--torque-limit must be > 0 N m, got {args.torque_limit}")
+    scenario = getattr(args, "scenario", None)
+    if args.offset is not None and scenario != "lane-change":
+        raise UsageError("--offset applies to the lane-change scenario only")
+    if args.radius is not None and scenario != "turn":
+        raise UsageError("--radius applies to the turn scenario only")
+    if args.gain is not None and args.controller != "roll-rate":
+        raise UsageError("--gain is the roll-rate gain: use it with --controller roll-rate")
+    if args.torque_limit is not None and args.controller in (None, "none") and \
+            scenario not in ("lane-change", "turn"):
+        raise UsageError("--torque-limit needs --controller lqr or roll-rate")
+    return dict(controller=args.controller, gain=args.gain, torque_limit=args.torque_limit,
+                offset=args.offset, radius=args.radius, roll_rate=args.roll_rate)
 
 
 def simulation_kwargs(args):
@@ -106,7 +144,8 @@ def simulation_kwargs(args):
                 omega=args.omega, alpha=args.alpha, beta=args.beta,
                 rtol=args.rtol if args.rtol is not None else DEFAULT_RTOL,
                 atol=args.atol if args.atol is not None else DEFAULT_ATOL,
-                liftoff_tolerance=args.liftoff_tolerance, progress=not args.quiet)
+                liftoff_tolerance=args.liftoff_tolerance, progress=not args.quiet,
+                **_control_kwargs(args))
 
 
 def _cmd_simulate(args):

@@ -53,9 +53,13 @@ LATERAL_STATES = {"scooter": ("phi2", "delta", "phi2_d", "delta_d"),
                   "benchmark-bicycle": ("phi", "delta", "phi_d", "delta_d")}
 #: ``s`` in the roll-rate rule ``T_delta = k s phidot`` (see the module docstring).
 ROLL_STEER_SIGN = {"scooter": -1.0, "benchmark-bicycle": 1.0}
-#: Default LQR weights, ``Q = diag(...)`` over :data:`LATERAL_STATES` and ``R``.
-#: ``Q = I, R = 1`` (rad, rad/s and N m): the benchmark validation's choice.
-LQR_WEIGHTS = {"Q": (1.0, 1.0, 1.0, 1.0), "R": 1.0}
+#: Default LQR weights by model, ``Q = diag(...)`` over :data:`LATERAL_STATES`
+#: (rad, rad, rad/s, rad/s) and ``R`` (N m). The benchmark: ``Q = I, R = 1``, the
+#: validation's choice. The scooter: Bryson's rule, ``Q_ii = 1 / x_i,max^2`` and
+#: ``R = 1 / T_max^2`` with a roll of 0.1 rad, a steer of 1 rad, rates of 1 rad/s
+#: and the 10 N m torque limit as the largest acceptable values (book section 11.3).
+LQR_WEIGHTS = {"benchmark-bicycle": {"Q": (1.0, 1.0, 1.0, 1.0), "R": 1.0},
+               "scooter": {"Q": (100.0, 1.0, 1.0, 1.0), "R": 0.01}}
 DEFAULT_TORQUE_LIMIT = 10.0      # N m
 #: Default roll-rate gains ``k`` (N m s/rad).
 DEFAULT_ROLL_RATE_GAIN = {"benchmark-bicycle": 50.0, "scooter": 50.0}
@@ -173,7 +177,7 @@ def roll_rate_gain(model, k, states=None):
 def _weights(model, Q, R, states):
     n = len(states)
     if Q is None:
-        Q = np.diag(LQR_WEIGHTS["Q"] + (1.0,) * (n - 4))
+        Q = np.diag(LQR_WEIGHTS[model]["Q"] + (1.0,) * (n - 4))
     Q = np.asarray(Q, dtype=float)
     if Q.ndim == 1:
         Q = np.diag(Q)
@@ -182,7 +186,7 @@ def _weights(model, Q, R, states):
                          f"shape {Q.shape}")
     if np.any(np.linalg.eigvalsh((Q + Q.T) / 2) < -1e-12):
         raise ValueError("LQR weight Q must be positive semi-definite")
-    R = np.atleast_2d(np.asarray(LQR_WEIGHTS["R"] if R is None else R, dtype=float))
+    R = np.atleast_2d(np.asarray(LQR_WEIGHTS[model]["R"] if R is None else R, dtype=float))
     if R.shape != (1, 1) or not (R[0, 0] > 0 and math.isfinite(R[0, 0])):
         raise ValueError(f"LQR weight R must be one number > 0, got {R.ravel().tolist()}")
     return Q, R
@@ -581,12 +585,12 @@ def make_controller(name, scenario, params=None, *, gain=None, torque_limit=None
     reference = {}
     if sc.name == "lane-change":
         states = lat[:2] + ("psi2", "y2") + lat[2:]
-        Qd = (1.0, 1.0, 10.0, 10.0, 1.0, 1.0)
+        Qd = (100.0, 1.0, 10.0, 100.0, 1.0, 1.0)
         reference = {"c": np.array([0, 0, 0, sc.offset, 0, 0], dtype=float),
                      "t0": 0.5, "t_s": 2.5}
     elif sc.name == "turn":
         states = lat[:2] + ("psi2",) + lat[2:]
-        Qd = (1.0, 1.0, 10.0, 1.0, 1.0)
+        Qd = (100.0, 1.0, 10.0, 1.0, 1.0)
         st = steady_turn("scooter", sc.speed, sc.radius, pdict)
         reference = {"a": np.array([st["phi"], st["delta"], 0, 0, 0]),
                      "b": np.array([0, 0, st["yaw_rate"], 0, 0]), "ff0": st["T_delta"]}

@@ -95,13 +95,14 @@ def solve_velocity(backend, q, qd_independent, independent, p, u, t=0.0):
     return qd
 
 
-def scooter_initial_state(backend, params, speed, u0):
+def scooter_initial_state(backend, params, speed, u0, roll_rate=0.0):
     """``(q0, qd0)`` of the scooter rolling straight at ``speed`` (m/s) (book chapter 7).
 
     Position: ``x2 = y2 = psi2 = phi2 = theta62 = theta76 = delta = s43 = theta54 = 0``
     fixed, the other eight from the thesis guess; the contact must lie on the outer
     side of each tyre (``cos eta = +1``). Velocity: ``y2dot = phi2dot = 0``,
-    ``theta54dot = v/(RF + eF)``, ``xi5dot = -v/(RF + eF)``, ``xi7dot = -v/(RR + eR)``.
+    ``theta54dot = v/(RF + eF)``, ``xi5dot = -v/(RF + eF)``, ``xi7dot = -v/(RR + eR)``;
+    ``roll_rate`` (rad/s) sets ``phi2dot`` instead (the kick of book section 11.6).
     """
     idx = {c: i for i, c in enumerate(COORDINATES)}
     p = params.vector()
@@ -126,6 +127,6 @@ def scooter_initial_state(backend, params, speed, u0):
     rF = params.RF + params.eF
     rR = params.RR + params.eR
     independent = [idx[c] for c in SCOOTER_INDEPENDENT_SPEEDS]
-    qd_ind = np.array([0.0, 0.0, speed / rF, -speed / rF, -speed / rR])
+    qd_ind = np.array([0.0, float(roll_rate), speed / rF, -speed / rF, -speed / rR])
     qd0 = solve_velocity(backend, q0, qd_ind, independent, p, u0)
     return q0, qd0

@@ -27,7 +27,7 @@ from scipy.optimize import brentq
 
 from .backends import DEFAULT_BACKEND, get_backend
 from .initial import scooter_initial_state
-from .model import BODIES, CONSTRAINTS, COORDINATES, scooter_model
+from .model import BODIES, CONSTRAINTS, COORDINATES, INPUTS, scooter_model
 from .parameters import Parameters
 from .scenarios import Scenario, get_scenario
 
@@ -53,7 +53,9 @@ class SimulationResult:
     constraint order of :data:`~scooter.model.CONSTRAINTS`), ``residual (N, 12)``
     (8 holonomic values, 4 nonholonomic velocities), ``energy (N)`` (J),
     ``r (N, 7, 3)`` (CG of bodies 2..8), ``contact (N, 2, 3)`` (front, rear),
-    ``rotations (N, 7, 3, 3)``. ``fell_at`` is the time of the fall (s) or None.
+    ``rotations (N, 7, 3, 3)``, ``u (N, 8)`` (the inputs, order of
+    :data:`~scooter.model.INPUTS`, with a controller's steer torque).
+    ``fell_at`` is the time of the fall (s) or None.
     """
 
     scenario: Scenario
@@ -71,6 +73,7 @@ class SimulationResult:
     fell_at: float | None
     fall_reason: str | None
     meta: dict = field(default_factory=dict)
+    u: np.ndarray | None = None
 
     coordinates = COORDINATES
     constraints = CONSTRAINTS
@@ -98,6 +101,7 @@ class SimulationResult:
             path, t=self.t, q=self.q, qd=self.qd, lam=self.lam, residual=self.residual,
             energy=self.energy, r=self.r, contact=self.contact, rotations=self.rotations,
             coordinates=np.array(COORDINATES), constraints=np.array(CONSTRAINTS),
+            u=self.u if self.u is not None else np.zeros((len(self.t), 0)),
             meta=json.dumps(self.meta))
 
     def summary(self) -> str:
@@ -128,6 +132,12 @@ class SimulationResult:
             f"nonholonomic {np.abs(self.residual[:, 8:]).max():.2e} m/s",
             f"energy: {self.energy[0]:.3f} J at start, {self.energy[end]:.3f} J at end",
         ]
+        ctrl = self.meta.get("controller", {}).get("controller", "none")
+        if ctrl != "none" and self.u is not None:
+            T = self.u[:, INPUTS.index("T_delta")]
+            lines.append(f"controller {ctrl}: peak |T_delta| {np.abs(T).max():.3f} N m, "
+                         f"peak |phi2| {np.abs(self['phi2']).max():.4f} rad, "
+                         f"peak |delta| {np.abs(self['delta']).max():.4f} rad")
         return "\n".join(lines)
 
 
@@ -148,7 +158,8 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
              speed=None, torque_slope=None, amplitude=None, omega=None, alpha=50.0, beta=50.0,
              rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, max_roll=math.pi / 4, dt_out=0.01,
              method="RK45", progress=True, model=None, liftoff_tolerance=None,
-             integrator="auto") -> SimulationResult:
+             integrator="auto", controller=None, gain=None, torque_limit=None, offset=None,
+             radius=None, roll_rate=None) -> SimulationResult:
     """Simulate a scenario and return a :class:`SimulationResult` (book section 8.2).
 
     Parameters
@@ -182,18 +193,28 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
         ``auto`` uses the backend's own compiled integrator when it has one
         (a method ``integrate`` with the signature of :func:`_integrate_scipy`),
         otherwise ``scipy``: the stepping loop of this module.
+    controller : str or Controller, optional
+        The rider's steer-torque controller (book chapter 11): ``none``, ``lqr``,
+        ``roll-rate`` or a :class:`~scooter.control.Controller`; default ``lqr``
+        for ``lane-change`` and ``turn``, ``none`` otherwise.
+    gain, torque_limit : float, optional
+        Roll-rate gain k (N m s/rad) and steer-torque limit (N m, default 10).
+    offset, radius, roll_rate : float, optional
+        Lane-change offset (m), turn radius (m) and the initial deck roll rate
+        ``phi2dot(0)`` (rad/s).
     """
     wall0 = time.perf_counter()
     if isinstance(scenario, Scenario):
         sc = scenario.validated()
         changes = dict(t_end=t_end, speed=speed, torque_slope=torque_slope, amplitude=amplitude,
-                       omega=omega)
+                       omega=omega, offset=offset, radius=radius, roll_rate=roll_rate)
         if any(v is not None for v in changes.values()):
             from dataclasses import replace
             sc = replace(sc, **{k: float(v) for k, v in changes.items() if v is not None}).validated()
     else:
         sc = get_scenario(scenario, t_end=t_end, speed=speed, torque_slope=torque_slope,
-                          amplitude=amplitude, omega=omega)
+                          amplitude=amplitude, omega=omega, offset=offset, radius=radius,
+                          roll_rate=roll_rate)
     if params is None:
         params = Parameters()
     elif isinstance(params, dict):
@@ -215,10 +236,11 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
         raise ValueError(f"unknown method {method!r}; choose one of: {', '.join(METHODS)}")
     if integrator not in ("auto", "scipy"):
         raise ValueError(f"unknown integrator {integrator!r}; choose 'auto' or 'scipy'")
+    sc = _with_controller(sc, controller, params, gain, torque_limit)
     model = model if model is not None else scooter_model(progress=progress)
     be = get_backend(backend, model, progress=progress)
     p = params.vector()
-    q0, qd0 = scooter_initial_state(be, params, sc.speed, sc.inputs(0.0))
+    q0, qd0 = scooter_initial_state(be, params, sc.speed, sc.inputs(0.0), roll_rate=sc.roll_rate)
     n = be.n
     y0 = np.concatenate([q0, qd0])
     t_grid = np.arange(0.0, sc.t_end + 0.5 * dt_out, dt_out)
@@ -241,7 +263,10 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
         "scenario": sc.name,
         "settings": {"t_end": sc.t_end, "speed": sc.speed, "torque_slope": sc.torque_slope,
                      "torque_sign": sc.torque_sign, "amplitude": sc.amplitude, "omega": sc.omega,
-                     "rider_axis": sc.rider_axis},
+                     "rider_axis": sc.rider_axis, "roll_rate": sc.roll_rate,
+                     "offset": sc.offset, "radius": sc.radius},
+        "controller": (sc.controller.describe() if sc.controller is not None
+                       else {"controller": "none"}),
         "parameters": params.as_dict(),
         "backend": be.name, "alpha": alpha, "beta": beta, "rtol": rtol, "atol": atol,
         "method": method, "max_roll": max_roll, "dt_out": dt_out,
@@ -255,6 +280,24 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
     }
     return SimulationResult(scenario=sc, params=params, backend=be.name, t=T, q=Y[:, :n],
                             qd=Y[:, n:], fell_at=fell_at, fall_reason=reason, meta=meta, **post)
+
+
+def _with_controller(sc, controller, params, gain, torque_limit):
+    """``sc`` with its steer-torque controller (book section 11.5)."""
+    from dataclasses import replace
+
+    from .control import Controller, make_controller
+    from .scenarios import NEEDS_CONTROLLER
+    if isinstance(controller, Controller):
+        return replace(sc, controller=controller)
+    if controller is None:
+        if gain is not None or torque_limit is not None:
+            raise ValueError("gain and torque_limit need a controller (lqr or roll-rate)")
+        controller = "lqr" if sc.name in NEEDS_CONTROLLER else "none"
+    if controller == "none" and (gain is not None or torque_limit is not None):
+        raise ValueError("gain and torque_limit need a controller (lqr or roll-rate)")
+    return replace(sc, controller=make_controller(controller, sc, params, gain=gain,
+                                                  torque_limit=torque_limit))
 
 
 def fall_reasons(max_roll, liftoff_tolerance):
@@ -283,7 +326,8 @@ def _integrate_scipy(be, sc, p, y0, t_grid, *, alpha, beta, rtol, atol, max_roll
 
     def fun(t, y):
         stats["n_rhs"] += 1
-        qdd, lam = be.accelerations(t, y[:n], y[n:], p, sc.inputs(t), alpha, beta)
+        qdd, lam = be.accelerations(t, y[:n], y[n:], p, sc.inputs_at(t, y[:n], y[n:]), alpha,
+                                    beta)
         if not (np.all(np.isfinite(qdd)) and np.all(np.isfinite(lam))):
             raise _Fall("the accelerations became non-finite")
         last["t"], last["y"], last["lam"] = t, y, lam
@@ -292,7 +336,8 @@ def _integrate_scipy(be, sc, p, y0, t_grid, *, alpha, beta, rtol, atol, max_roll
     def lam_at(t, y):
         if last.get("t") == t and np.array_equal(last.get("y"), y):
             return last["lam"]
-        return be.accelerations(t, y[:n], y[n:], p, sc.inputs(t), alpha, beta)[1]
+        return be.accelerations(t, y[:n], y[n:], p, sc.inputs_at(t, y[:n], y[n:]), alpha,
+                                beta)[1]
 
     def events(t, y):
         """Positive while upright and loaded: roll margin, front and rear normal forces."""
@@ -361,14 +406,16 @@ def _post_process(be, sc, p, T, Y, alpha, beta):
     r = np.zeros((N, len(BODIES), 3))
     contact = np.zeros((N, 2, 3))
     rotations = np.zeros((N, len(BODIES), 3, 3))
+    u = np.zeros((N, len(INPUTS)))
     for k in range(N):
+        u[k] = sc.inputs_at(T[k], Y[k, :n], Y[k, n:])
         with np.errstate(all="ignore"):
-            out = be.sample(T[k], Y[k, :n], Y[k, n:], p, sc.inputs(T[k]), alpha, beta)
+            out = be.sample(T[k], Y[k, :n], Y[k, n:], p, u[k], alpha, beta)
         lam[k], residual[k], energy[k] = out["lam"], out["residual"], out["energy"]
         r[k], rotations[k] = out["positions"], out["rotations"]
         contact[k] = [out["points"]["contact_front"], out["points"]["contact_rear"]]
     return dict(lam=lam, residual=residual, energy=energy, r=r, contact=contact,
-                rotations=rotations)
+                rotations=rotations, u=u)
 
 
 def _versions():

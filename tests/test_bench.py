@@ -26,6 +26,7 @@ def test_quick_benchmark_writes_the_documented_json(tmp_path, capsys):
         assert set(r) >= {"rhs_us", "run_s", "n_rhs", "n_steps", "cold_start_s", "warm_start_s"}
         assert r["rhs_us"] > 0 and r["run_s"] > 0 and r["n_steps"] > 0
         assert r["n_rhs"] >= 6 * r["n_steps"] + 2
+        assert r["controlled_run_s"] > 0 and r["controlled_n_steps"] > 0
         assert r["cold_start_s"] is None and r["warm_start_s"] is None
     assert data["backends"]["numba"]["integrator"] == "compiled"
     rat = data["ratios"]
@@ -60,4 +61,5 @@ def test_table_lists_every_backend():
                                "us_per_step": 4.0, "cold_start_s": None, "warm_start_s": 1.5}},
             "ratios": {}}
     table = bench.format_table(data)
-    assert table.splitlines()[2].split() == ["a", "1.00", "2.000", "3", "20", "4.0", "-", "1.50"]
+    assert table.splitlines()[2].split() == ["a", "1.00", "2.000", "3", "20", "4.0", "-", "1.50",
+                                             "-"]

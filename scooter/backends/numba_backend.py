@@ -315,9 +315,63 @@ def scenario_inputs(t, spec, u):
         u[i_f + 2] = -amp * w * w * s
 
 
-def state_derivative(t, y, p, spec, alpha, beta, buf, row, u, dy, lam):
-    """``dy = [qd; qdd]`` at ``(t, y)`` with the scenario's inputs; returns the status."""
+def controlled_inputs(t, y, spec, u):
+    """The scenario's inputs plus a compiled controller's steer torque (book section 11.5).
+
+    ``spec[:5]`` is the scenario (:func:`scenario_inputs`). A longer ``spec``
+    continues with the block of :meth:`scooter.control.StateFeedback.compiled`:
+    ``n_x, n_v, i_T, T_max, i_xd, i_yd, i_psi, t0, t_s, ff0, ff1``, then the state
+    indices, ``a, b, c`` (n_x each), the table's speeds (n_v) and gains (n_v x n_x,
+    by rows): ``u[i_T] += sat(ff0 + ff1 s - sum_k K_k(v) (y[i_k] - r_k(t)), T_max)``.
+    """
     scenario_inputs(t, spec, u)
+    if spec.size <= 5:
+        return
+    o = 5
+    nx = int(spec[o])
+    nv = int(spec[o + 1])
+    i_t = int(spec[o + 2])
+    t_max = spec[o + 3]
+    psi = y[int(spec[o + 6])]
+    v = y[int(spec[o + 4])] * math.cos(psi) + y[int(spec[o + 5])] * math.sin(psi)
+    x = (t - spec[o + 7]) / spec[o + 8]
+    if x <= 0.0:
+        s = 0.0
+    elif x >= 1.0:
+        s = 1.0
+    else:
+        s = x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+    o_i = o + 11
+    o_a = o_i + nx
+    o_b = o_a + nx
+    o_c = o_b + nx
+    o_v = o_c + nx
+    o_g = o_v + nv
+    j = 0
+    w = 0.0
+    if nv > 1:
+        if v <= spec[o_v]:
+            w = 0.0
+        elif v >= spec[o_v + nv - 1]:
+            j = nv - 2
+            w = 1.0
+        else:
+            while j < nv - 2 and spec[o_v + j + 1] <= v:
+                j += 1
+            w = (v - spec[o_v + j]) / (spec[o_v + j + 1] - spec[o_v + j])
+    torque = spec[o + 9] + spec[o + 10] * s
+    for k in range(nx):
+        g = spec[o_g + j * nx + k]
+        if nv > 1:
+            g = g + w * (spec[o_g + (j + 1) * nx + k] - g)
+        r = spec[o_a + k] + spec[o_b + k] * t + spec[o_c + k] * s
+        torque -= g * (y[int(spec[o_i + k])] - r)
+    u[i_t] += min(max(torque, -t_max), t_max)
+
+
+def state_derivative(t, y, p, spec, alpha, beta, buf, row, u, dy, lam):
+    """``dy = [qd; qdd]`` at ``(t, y)`` with the scenario's (and controller's) inputs."""
+    controlled_inputs(t, y, spec, u)
     status = accelerations_into(t, y[:N], y[N:], p, u, alpha, beta, buf, row, dy[N:], lam)
     for i in range(N):
         dy[i] = y[N + i]
@@ -500,7 +554,7 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
                 while ok and hi - lo > 1e-10:
                     mid = 0.5 * (lo + hi)
                     dense_eval(mid, t, h, y, Q, y_tmp)
-                    scenario_inputs(mid, spec, u)
+                    controlled_inputs(mid, y_tmp, spec, u)
                     accelerations_into(mid, y_tmp[:N], y_tmp[N:], p, u, alpha, beta, buf, row,
                                        qdd_tmp, lam_tmp)
                     fall_events(y_tmp, lam_tmp, max_roll, tol, i_roll, g_new)
@@ -558,7 +612,7 @@ KERNELS = ((buffer_size, "entry"), (workspace, "entry"), (assemble_mass_and_forc
            (augmented_system, "inline"), (rhs_vector, "inline"), (lu_solve, "inline"),
            (solve_augmented, "inline"), (accelerations_into, "internal"),
            (evaluate, "entry"), (outputs, "entry"), (scenario_inputs, "inline"),
-           (state_derivative, "inline"), (rms_norm_scaled, "inline"), (fall_events, "inline"),
+           (controlled_inputs, "inline"), (state_derivative, "inline"), (rms_norm_scaled, "inline"), (fall_events, "inline"),
            (dense_eval, "inline"), (dopri5, "entry"))
 
 
@@ -870,12 +924,13 @@ class NumbaBackend(Backend):
                   method, say):
         """Dormand-Prince 5(4) in machine code; the contract of ``simulate._integrate_scipy``.
 
-        Only ``method="RK45"`` is compiled; other methods are handed to the
-        scipy stepping loop. The run is done in ten chunks so that progress can
+        Only ``method="RK45"`` is compiled; other methods, and a controller
+        without a compiled form, are handed to the scipy stepping loop. The run is done in ten chunks so that progress can
         be reported between them (the chunks do not change the steps).
         """
         from ..simulate import _integrate_scipy, fall_reasons
-        if method != "RK45":
+        controller = getattr(sc, "controller", None)
+        if method != "RK45" or (controller is not None and controller.compiled() is None):
             return _integrate_scipy(be, sc, p, y0, t_grid, alpha=alpha, beta=beta, rtol=rtol,
                                     atol=atol, max_roll=max_roll,
                                     liftoff_tolerance=liftoff_tolerance, method=method, say=say)
@@ -931,15 +986,23 @@ class NumbaBackend(Backend):
         return finish(None, None)
 
     def scenario_spec(self, sc):
-        """``[K, i_tau, i_f, A, w]`` for the kernel ``scenario_inputs`` from a scenario."""
+        """``[K, i_tau, i_f, A, w]`` for the kernel ``scenario_inputs`` from a scenario.
+
+        A scenario with a controller appends its compiled block (kernel
+        ``controlled_inputs``).
+        """
         names = [str(s) for s in self.model.inputs]
         i_f = -1
         if sc.rider_axis == "roll":
             i_f = names.index("phi82_ref")
         elif sc.rider_axis == "pitch":
             i_f = names.index("theta82_ref")
-        return np.array([sc.torque_sign * sc.torque_slope, names.index("tau"), i_f,
+        spec = np.array([sc.torque_sign * sc.torque_slope, names.index("tau"), i_f,
                          sc.amplitude, sc.omega], dtype=float)
+        controller = getattr(sc, "controller", None)
+        if controller is not None:   # book section 11.5: the controller's compiled block
+            spec = np.concatenate([spec, controller.compiled()])
+        return spec
 
 
 def _roll_index(be):
