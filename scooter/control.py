@@ -45,7 +45,8 @@ __all__ = ["LATERAL_STATES", "ROLL_STEER_SIGN", "LQR_WEIGHTS", "DEFAULT_TORQUE_L
            "DEFAULT_ROLL_RATE_GAIN", "CONTROLLERS", "DESIGNS", "StateSpace", "state_space",
            "published_benchmark_state_space", "lqr_gain", "roll_rate_gain", "ControlDesign",
            "lqr_design", "roll_rate_design", "design", "lowest_stabilised_speed",
-           "controllability", "steady_turn", "Controller", "StateFeedback",
+           "controllability", "uncontrollable_speeds", "stabilising_roll_rate_gains",
+           "linear_response", "plot_closed_loop", "steady_turn", "Controller", "StateFeedback",
            "make_controller", "smooth_step", "matrix_pencil_rates", "add_arguments", "run"]
 
 #: The lateral states of each model: roll, steer and their rates.
@@ -218,8 +219,27 @@ class ControlDesign:
         return np.nan_to_num(self.closed_loop.real, nan=1.0).max(axis=1) < 0
 
     def lowest_stabilised_speed(self):
-        """The lowest speed of the grid from which the closed loop stays stable up to the top."""
+        """The lowest speed of the grid at which the closed loop is stable (None if none)."""
         return lowest_stabilised_speed(self.speeds, self.closed_loop)
+
+    def refined_ranges(self, params=None, xtol=1e-10):
+        """:meth:`stable_ranges` with each inner edge refined by Brent's method (m/s).
+
+        The edge is where the largest closed-loop real part crosses zero between
+        two grid speeds; an edge at the end of the grid is kept as it is.
+        """
+        from scipy.optimize import brentq
+
+        def margin(v):
+            return float(np.max(_closed_loop(self, v, params).real))
+        out = []
+        v = self.speeds
+        for a, b in self.stable_ranges():
+            ia, ib = int(np.searchsorted(v, a)), int(np.searchsorted(v, b))
+            lo = a if ia == 0 else brentq(margin, v[ia - 1], a, xtol=xtol)
+            hi = b if ib == len(v) - 1 else brentq(margin, b, v[ib + 1], xtol=xtol)
+            out.append((float(lo), float(hi)))
+        return out
 
     def stable_ranges(self):
         """Speed intervals ``(v_low, v_high)`` of the grid where the closed loop is stable."""
@@ -274,17 +294,26 @@ def _sorted(lam):
 
 
 def lowest_stabilised_speed(speeds, closed_loop):
-    """The smallest grid speed from which every higher grid speed is closed-loop stable.
+    """The smallest grid speed at which every closed-loop eigenvalue has a negative real part.
 
-    None when the top speed itself is not stable.
+    None when no speed of the grid is stable.
     """
     ok = np.nan_to_num(np.asarray(closed_loop).real, nan=1.0).max(axis=1) < 0
-    if not ok[-1]:
-        return None
-    j = len(ok) - 1
-    while j > 0 and ok[j - 1]:
-        j -= 1
-    return float(np.asarray(speeds)[j])
+    return float(np.asarray(speeds)[ok][0]) if ok.any() else None
+
+
+def _closed_loop(result, v, params=None):
+    """Closed-loop eigenvalues of ``result``'s design at one speed ``v`` (m/s)."""
+    published = result.weights.get("published", False)
+    if published:
+        ss = published_benchmark_state_space(v)
+    else:
+        ss = state_space(result.model, v, params, result.states)
+    if result.design == "lqr":
+        K = lqr_gain(ss.A, ss.B, np.array(result.weights["Q"]), result.weights["R"])
+    else:
+        K = roll_rate_gain(result.model, result.weights["k"], result.states)
+    return np.linalg.eigvals(ss.A - ss.B @ K)
 
 
 def design(model="scooter", speeds=(5.0,), kind="lqr", *, gain=None, Q=None, R=None,
@@ -309,6 +338,8 @@ def design(model="scooter", speeds=(5.0,), kind="lqr", *, gain=None, Q=None, R=N
         if not math.isfinite(k):
             raise ValueError(f"roll-rate gain must be a finite number, got {gain!r}")
         weights = {"k": k, "sign": ROLL_STEER_SIGN[model]}
+    if published:
+        weights["published"] = True
     n = len(states)
     ol = np.full((len(speeds), n), np.nan, dtype=complex)
     cl = np.full((len(speeds), n), np.nan, dtype=complex)
@@ -355,6 +386,68 @@ def controllability(ss: StateSpace):
     b = ss.B[:, 0]
     m = np.abs(W.conj().T @ b) / (np.linalg.norm(W, axis=0) * np.linalg.norm(b))
     return lam, m
+
+
+def uncontrollable_speeds(model="benchmark-bicycle", v_max=10.0, step=0.05, published=False,
+                          params=None, tol=1e-8):
+    """Speeds in ``[0, v_max]`` where one mode cannot be reached by the steer torque.
+
+    The smallest :func:`controllability` measure is scanned on a grid of
+    ``step`` m/s, each local minimum is refined (bounded Brent minimisation) and
+    kept when the measure falls below ``tol``. Returns a list of
+    ``(speed m/s, eigenvalue 1/s)`` of the unreachable mode (book section 11.2).
+    """
+    from scipy.optimize import minimize_scalar
+
+    def ss_at(v):
+        return (published_benchmark_state_space(v) if published
+                else state_space(model, v, params))
+
+    def measure(v):
+        return float(controllability(ss_at(v))[1].min())
+    v = np.arange(0.0, v_max + step / 2, step)
+    m = np.array([measure(x) for x in v])
+    out = []
+    for j in range(len(v)):
+        left = m[j - 1] if j > 0 else np.inf
+        right = m[j + 1] if j + 1 < len(v) else np.inf
+        if m[j] <= left and m[j] <= right:
+            lo, hi = v[max(j - 1, 0)], v[min(j + 1, len(v) - 1)]
+            r = minimize_scalar(measure, bounds=(lo, hi), method="bounded",
+                                options={"xatol": 1e-12})
+            if r.fun < tol:
+                lam, mm = controllability(ss_at(r.x))
+                out.append((float(r.x), complex(lam[int(np.argmin(mm))])))
+    return out
+
+
+def stabilising_roll_rate_gains(model="benchmark-bicycle", speed=3.0, k_max=500.0, n=501,
+                                published=False, params=None):
+    """Intervals of the roll-rate gain ``k`` (N m s/rad) that stabilise ``model`` at ``speed``.
+
+    Scans ``k`` over ``[0, k_max]`` and refines each edge with Brent's method on
+    the largest closed-loop real part (the reference computation of the
+    chapter's first exercise).
+    """
+    from scipy.optimize import brentq
+    ss = (published_benchmark_state_space(speed) if published
+          else state_space(model, speed, params))
+
+    def margin(k):
+        return float(np.linalg.eigvals(ss.A - ss.B @ roll_rate_gain(model, k)).real.max())
+    ks = np.linspace(0.0, k_max, n)
+    ok = np.array([margin(k) < 0 for k in ks])
+    out, j = [], 0
+    while j < n:
+        if ok[j]:
+            i = j
+            while j + 1 < n and ok[j + 1]:
+                j += 1
+            lo = ks[i] if i == 0 else brentq(margin, ks[i - 1], ks[i], xtol=1e-10)
+            hi = ks[j] if j == n - 1 else brentq(margin, ks[j], ks[j + 1], xtol=1e-10)
+            out.append((float(lo), float(hi)))
+        j += 1
+    return out
 
 
 # -- steady turning -----------------------------------------------------------------------
