@@ -264,17 +264,11 @@ class ControlDesign:
 
     def save_npz(self, path):
         """Write ``speeds, open_loop, closed_loop, gains, states, meta`` (JSON), atomically."""
-        import os
-        path = str(path)
-        tmp = f"{path}.{os.getpid()}.tmp.npz"
-        try:
+        from .atomic import atomic_path
+        with atomic_path(path) as tmp:
             np.savez_compressed(tmp, speeds=self.speeds, open_loop=self.open_loop,
                                 closed_loop=self.closed_loop, gains=self.gains,
                                 states=np.array(self.states), meta=json.dumps(self.meta))
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
 
     def summary(self):
         low = self.lowest_stabilised_speed()
@@ -758,10 +752,13 @@ def run(args) -> int:
         raise UsageError("--gain is the roll-rate gain: use it with --design roll-rate")
     if args.gain is not None and not math.isfinite(args.gain):
         raise UsageError(f"--gain must be a finite number, got {args.gain}")
-    if not args.output.endswith(".npz"):
-        raise UsageError(f"--output must name a .npz file, got {args.output!r}")
-    if args.plot and not args.plot.lower().endswith(".png"):
-        raise UsageError(f"--plot must name a .png file, got {args.plot!r}")
+    from .atomic import check_output_path
+    try:
+        check_output_path(args.output, "--output", (".npz",))
+        if args.plot:
+            check_output_path(args.plot, "--plot", (".png",))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     try:
         speeds = parse_speeds(args.speeds)
     except ValueError as exc:
@@ -780,14 +777,9 @@ def run(args) -> int:
 
 
 def _save_figure(fig, path):
-    import os
-    tmp = f"{path}.{os.getpid()}.tmp.png"
-    try:
-        fig.savefig(tmp, dpi=120)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    from .atomic import atomic_path
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
 
 
 def plot_closed_loop(result: ControlDesign, axes=None):

@@ -615,17 +615,11 @@ class StabilityResult:
     def save_npz(self, path):
         """Write ``speeds`` (N), ``eigenvalues`` (N, k), ``modes`` (N, k names), ``columns``
         (k names at standstill) and ``meta`` (JSON) to ``path``, via a temporary file."""
-        import os
-        path = str(path)
-        tmp = f"{path[:-4]}.tmp{os.getpid()}.npz"
-        try:
+        from .atomic import atomic_path
+        with atomic_path(path) as tmp:
             np.savez_compressed(tmp, speeds=self.speeds, eigenvalues=self.eigenvalues,
                                 modes=np.asarray(self.names, dtype=str),
                                 columns=np.array(self.modes), meta=json.dumps(self.meta))
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
 
     def summary(self):
         """A few lines of text: critical speeds and stable ranges."""
@@ -1109,11 +1103,8 @@ def add_arguments(parser):
 
 def run(args) -> int:
     """Run the ``stability`` command: eigenvalues, critical speeds, ``.npz`` and plot."""
-    from .cli import UsageError, parse_set
-    if not args.output.endswith(".npz"):
-        raise UsageError(f"--output must name a .npz file, got {args.output!r}")
-    if args.plot and not args.plot.lower().endswith((".png", ".pdf", ".svg")):
-        raise UsageError(f"--plot must name a .png, .pdf or .svg file, got {args.plot!r}")
+    from .cli import UsageError, check_outputs, parse_set
+    check_outputs(output=(args.output, (".npz",)), plot=(args.plot, (".png", ".pdf", ".svg")))
     speeds = parse_speeds(args.speeds)
     if args.model == "scooter":
         changes = parse_set(args.set)
@@ -1142,7 +1133,9 @@ def run(args) -> int:
         plot_eigenvalues(result, axes[0], ylim=_default_ylim(result))
         plot_root_locus(result, axes[1])
         fig.tight_layout()
-        fig.savefig(args.plot, dpi=110)
+        from .atomic import atomic_path
+        with atomic_path(args.plot) as tmp:
+            fig.savefig(tmp, dpi=110)
         plt.close(fig)
         print(f"wrote {args.plot}")
     return 0
