@@ -18,6 +18,7 @@ parts:
       - file: book/08_simulations
       - file: book/09_stability
       - file: book/10_backends
+      - file: book/11_control
   - caption: Course
     chapters:
       - file: book/exercises

@@ -192,7 +192,7 @@ def test_compiled_controller_matches_the_python_one(model):
         t = rng.uniform(0, 3)
         y = rng.normal(scale=0.2, size=34)
         y[17] = rng.uniform(0, 11)
-        be._mod.controlled_inputs(t, y, spec, u)
+        be._mod.inputs_at(t, y, spec, u)
         ref = sc.inputs_at(t, y[:17], y[17:])
         np.testing.assert_allclose(u, ref, rtol=1e-12, atol=1e-12)
         hits += abs(ref[I_T]) == 7.0

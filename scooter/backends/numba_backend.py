@@ -371,6 +371,11 @@ def controlled_inputs(t, y, spec, u):
     u[i_t] += min(max(torque, -t_max), t_max)
 
 
+def inputs_at(t, y, spec, u):
+    """:func:`controlled_inputs` as an entry point, to check the kernel from Python."""
+    controlled_inputs(t, y, spec, u)
+
+
 def state_derivative(t, y, p, spec, alpha, beta, buf, row, u, dy, lam):
     """``dy = [qd; qdd]`` at ``(t, y)`` with the scenario's (and controller's) inputs."""
     controlled_inputs(t, y, spec, u)
@@ -625,7 +630,7 @@ KERNELS = ((buffer_size, "entry"), (workspace, "entry"), (assemble_mass_and_forc
            (augmented_system, "inline"), (rhs_vector, "inline"), (lu_solve, "inline"),
            (solve_augmented, "inline"), (accelerations_into, "internal"),
            (evaluate, "entry"), (outputs, "entry"), (scenario_inputs, "inline"),
-           (controlled_inputs, "inline"), (state_derivative, "inline"),
+           (controlled_inputs, "inline"), (inputs_at, "entry"), (state_derivative, "inline"),
            (rms_norm_scaled, "inline"), (fall_events, "inline"),
            (dense_eval, "inline"), (dopri5, "entry"))
 
@@ -1004,6 +1009,7 @@ class NumbaBackend(Backend):
             "buffer_size": lambda: mod.buffer_size(),
             "workspace": lambda: mod.workspace(buf()),
             "evaluate": lambda: mod.evaluate(0.0, y, p, u, 50.0, 50.0, buf(), 2, y.copy()),
+            "inputs_at": lambda: mod.inputs_at(0.0, y, spec, u.copy()),
             "outputs": lambda: mod.outputs(q, p, np.zeros((k, 3)), np.zeros((k, 3, 3)),
                                            np.zeros((len(self._point_names), 3)), np.zeros(1)),
             "dopri5": lambda: mod.dopri5(
