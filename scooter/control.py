@@ -272,9 +272,15 @@ class ControlDesign:
 
     def summary(self):
         low = self.lowest_stabilised_speed()
-        lines = [f"model {self.model}, design {self.design} ({json.dumps(self.weights)}), "
-                 f"{len(self.speeds)} speeds from {self.speeds.min():g} to "
-                 f"{self.speeds.max():g} m/s",
+        w = dict(self.weights)
+        if "Q" in w:
+            Q = np.asarray(w.pop("Q"))
+            w["Q"] = f"diag{tuple(np.diag(Q).tolist())}" if np.count_nonzero(
+                Q - np.diag(np.diag(Q))) == 0 else Q.tolist()
+        text = ", ".join(f"{k} = {v}" for k, v in w.items())
+        lines = [f"model {self.model}, design {self.design}, {len(self.speeds)} speeds from "
+                 f"{self.speeds.min():g} to {self.speeds.max():g} m/s",
+                 f"  weights: {text}",
                  "  closed loop stable for " + (", ".join(
                      f"{a:g}-{b:g} m/s" for a, b in self.stable_ranges()) or "no speed"),
                  "  lowest stabilised speed: "
