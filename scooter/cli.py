@@ -10,7 +10,8 @@ Commands
 ``control``            closed-loop eigenvalues versus speed (module :mod:`scooter.control`)
 
 Exit status: 0 on success (a detected fall is a success), 2 with a one-line
-message on bad input.
+message on bad input, 1 when an output cannot be written, 130 on Ctrl-C
+(every output is written atomically, so an interrupted run leaves none half-written).
 """
 from __future__ import annotations
 
@@ -80,6 +81,14 @@ def add_simulation_arguments(parser, scenario=True):
                              "as in the thesis)")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="change a physical parameter (names of the book's parameter table)")
+    parser.add_argument("--integrator", default="auto", metavar="NAME",
+                        help="auto (the backend's compiled Dormand-Prince, else scipy RK45), "
+                             "a scipy explicit method RK45, DOP853, RK23, or an implicit one "
+                             "for stiff cases: Radau, BDF")
+    parser.add_argument("--max-steps", type=int, default=None, metavar="N",
+                        help=f"step budget of the run (default {_default('DEFAULT_MAX_STEPS')})")
+    parser.add_argument("--min-step", type=float, default=None, metavar="SECONDS",
+                        help=f"shortest step allowed, s (default {_default('DEFAULT_MIN_STEP')})")
     parser.add_argument("--quiet", action="store_true", help="no progress messages")
     # the rider's steer-torque controller (book chapter 11)
     parser.add_argument("--controller", default=None, choices=["none", "lqr", "roll-rate"],
@@ -119,12 +128,17 @@ def _control_kwargs(args):
                 offset=args.offset, radius=args.radius, roll_rate=args.roll_rate)
 
 
+def _default(name):
+    return getattr(importlib.import_module("scooter.simulate"), name)
+
+
 def simulation_kwargs(args):
     """Keyword arguments of :func:`scooter.simulate.simulate` from parsed options."""
     from .backends import DEFAULT_BACKEND, available_backends
     from .parameters import Parameters
     from .scenarios import scenario_names
-    from .simulate import DEFAULT_ATOL, DEFAULT_RTOL
+    from .simulate import (DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_MIN_STEP, DEFAULT_RTOL,
+                           METHODS)
     if getattr(args, "scenario", None) is not None and args.scenario not in scenario_names():
         raise UsageError(f"unknown scenario {args.scenario!r}; choose one of: "
                          f"{', '.join(scenario_names())}")
@@ -141,7 +155,22 @@ def simulation_kwargs(args):
         params = Parameters(**parse_set(args.set))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    return dict(scenario=args.scenario, backend=backend, params=params, t_end=args.t_end,
+    choice = getattr(args, "integrator", "auto")
+    if choice != "auto" and choice not in METHODS:
+        raise UsageError(f"unknown integrator {choice!r}; choose one of: auto, "
+                         f"{', '.join(METHODS)}")
+    integrator = dict(method="RK45", integrator="auto") if choice == "auto" else dict(
+        method=choice, integrator="scipy")
+    max_steps = getattr(args, "max_steps", None)
+    min_step = getattr(args, "min_step", None)
+    if max_steps is not None and max_steps < 1:
+        raise UsageError(f"--max-steps must be at least 1, got {max_steps}")
+    if min_step is not None and not (math.isfinite(min_step) and min_step > 0):
+        raise UsageError(f"--min-step must be a finite number > 0, got {min_step}")
+    integrator["max_steps"] = DEFAULT_MAX_STEPS if max_steps is None else max_steps
+    integrator["min_step"] = DEFAULT_MIN_STEP if min_step is None else min_step
+    return dict(**integrator, scenario=args.scenario, backend=backend, params=params,
+                t_end=args.t_end,
                 speed=args.speed, torque_slope=args.torque_slope, amplitude=args.amplitude,
                 omega=args.omega, alpha=args.alpha, beta=args.beta,
                 rtol=args.rtol if args.rtol is not None else DEFAULT_RTOL,
@@ -188,13 +217,19 @@ def _cmd_simulate(args):
 def _cmd_cache(args):
     from . import cache
     if args.action == "clear":
-        n = cache.clear()
-        print(f"removed {n} entries from {cache.cache_dir()}")
-    else:
-        root = cache.cache_dir()
-        files = [f for f in root.rglob("*") if f.is_file()]
-        size = sum(f.stat().st_size for f in files)
-        print(f"{root}: {len(files)} files, {size / 1e6:.1f} MB")
+        try:
+            report = cache.clear(force=args.force)
+        except cache.NotACacheError as exc:
+            raise UsageError(str(exc)) from None
+        print("\n".join(report.lines()))
+        return 1 if report.failed else 0
+    root = cache.cache_dir()
+    if not root.is_dir():
+        raise UsageError(f"the cache path {root} is not a folder")
+    files = [f for e in root.iterdir() if cache.is_own_entry(e)
+             for f in ([e] if e.is_file() else e.rglob("*")) if f.is_file()]
+    size = sum(f.stat().st_size for f in files)
+    print(f"{root}: {len(files)} files, {size / 1e6:.1f} MB")
     return 0
 
 
@@ -221,6 +256,8 @@ def _build_parser(plugin=None):
     p.set_defaults(func=_cmd_simulate)
     p = sub.add_parser("cache", help="manage the on-disk cache")
     p.add_argument("action", choices=["clear", "info"])
+    p.add_argument("--force", action="store_true",
+                   help="clear a folder without the scooter marker (only scooter's entries go)")
     p.set_defaults(func=_cmd_cache)
     p = sub.add_parser("backends", help="list the registered backends")
     p.set_defaults(func=_cmd_backends)
@@ -253,6 +290,9 @@ def main(argv=None) -> int:
     except OSError as exc:  # e.g. an output that could not be written (disk full, size limit)
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # Ctrl-C: one line; outputs are atomic, so none is half-written
+        print("interrupted (Ctrl-C)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -2,10 +2,12 @@
 
 :func:`simulate` solves the initial conditions (chapter 7), then integrates
 ``y = [q; qd]`` with an explicit Runge-Kutta method of ``scipy.integrate``
-stepped one step at a time, so that a run that falls over ends cleanly: the
-deck roll passing ``max_roll``, a normal contact force vanishing (a wheel
-leaving the ground) or the integrator failing stops the run, and the result
-records when and why.
+(or an implicit one, ``Radau``/``BDF``, for stiff suspensions) stepped one step
+at a time, so that a run that falls over ends cleanly: the deck roll passing
+``max_roll``, a normal contact force vanishing (a wheel leaving the ground),
+the integrator failing or hitting a guard (step budget, minimum step), a body
+passing through the ground or a suspension beyond its travel
+(:func:`nonphysical_state`) stops the run, and the result records when and why.
 
 Sign convention of the multipliers: the reactions are ``-D^T lambda``, so the
 vertical contact forces on the wheels are ``N_front = -lambda[0]`` and
@@ -26,7 +28,7 @@ import scipy
 from scipy.integrate import BDF, DOP853, RK23, RK45, Radau
 from scipy.optimize import brentq
 
-from .atomic import atomic_path
+from .atomic import atomic_path, json_text
 from .backends import DEFAULT_BACKEND, get_backend
 from .initial import scooter_initial_state
 from .model import BODIES, CONSTRAINTS, COORDINATES, INPUTS, scooter_model
@@ -45,10 +47,13 @@ DEFAULT_ATOL = 1e-9
 #: ``rtol``, and an ``atol`` far below any length (m), angle (rad) or speed of the model.
 MIN_RTOL = 100 * np.finfo(float).eps
 MIN_ATOL = 1e-15
-#: Step budget of a run (accepted steps) and the shortest step allowed (s). A
-#: thesis scenario takes 1 000 - 6 000 steps at the default tolerances.
-DEFAULT_MAX_STEPS = 100_000
+#: Step budget of a run (accepted steps) and the shortest step allowed (s). The
+#: thesis scenarios take 780 - 2 850 steps for 10 s at the default tolerances.
+DEFAULT_MAX_STEPS = 50_000
 DEFAULT_MIN_STEP = 1e-10
+#: Largest Baumgarte coefficient accepted (1/s): far beyond any use (the thesis
+#: takes 50), small enough that ``beta^2`` and ``2 alpha`` cannot overflow.
+MAX_BAUMGARTE = 1e6
 _PHI2 = COORDINATES.index("phi2")
 
 
@@ -125,7 +130,7 @@ class SimulationResult:
             energy=self.energy, r=self.r, contact=self.contact, rotations=self.rotations,
             coordinates=np.array(COORDINATES), constraints=np.array(CONSTRAINTS),
             u=self.u if self.u is not None else np.zeros((len(self.t), 0)),
-            meta=json.dumps(self.meta))
+            meta=json_text(self.meta))
 
     def summary(self) -> str:
         """A one-screen text summary of the run."""
@@ -273,8 +278,8 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
         params = Parameters(**params)
     elif not isinstance(params, Parameters):
         raise ValueError(f"params must be a Parameters object or a dict, got {type(params).__name__}")
-    _check_positive("alpha", alpha, allow_zero=True)
-    _check_positive("beta", beta, allow_zero=True)
+    _check_positive("alpha", alpha, upper=MAX_BAUMGARTE, allow_zero=True)
+    _check_positive("beta", beta, upper=MAX_BAUMGARTE, allow_zero=True)
     _check_positive("rtol", rtol, upper=0.1, lower=MIN_RTOL)
     _check_positive("atol", atol, upper=1.0, lower=MIN_ATOL)
     _check_positive("max_roll", max_roll, upper=math.pi / 2)
@@ -318,6 +323,13 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
         say(f"[simulate {sc.name}] stopped at t = {fell_at:.3f} s: {reason}")
     integrate_s = time.perf_counter() - wall0
     post = _post_process(be, sc, p, T, Y, alpha, beta)
+    bad = nonphysical_state(T, Y[:, :n], post["r"])
+    if bad is not None and (fell_at is None or T[bad[0]] <= fell_at):
+        k, reason = bad
+        fell_at = float(T[k])
+        T, Y = T[:k + 1], Y[:k + 1]
+        post = {key: value[:k + 1] for key, value in post.items()}
+        say(f"[simulate {sc.name}] not physical at t = {fell_at:.3f} s: {reason}")
     wall = time.perf_counter() - wall0
     meta = {
         "scenario": sc.name,
@@ -360,6 +372,48 @@ def _with_controller(sc, controller, params, gain, torque_limit):
                                                   torque_limit=torque_limit))
 
 
+#: Travel of the suspensions (book section 8.2): the front slider ``s43`` (m, along
+#: the stem, negative in compression) and the rear swing arm ``theta62`` (rad). The
+#: model has no end stops; MODEL.md gives none, so these are set well beyond what any
+#: thesis scenario uses (``|s43| <= 5.8 mm``, ``0 <= theta62 <= 0.15 rad``) and within
+#: what the geometry allows (the slider is 0.516 m long; the 0.115 m arm turning
+#: 0.35 rad lifts the rear wheel by about 40 mm).
+SUSPENSION_TRAVEL = {"s43": (-0.05, 0.05), "theta62": (-0.35, 0.35)}
+#: Bodies whose centre of mass must stay above the ground ``z = 0`` (names for messages).
+ABOVE_GROUND = {"2": "the deck", "3": "the stem", "5": "the front wheel centre",
+                "7": "the rear wheel centre", "8": "the rider"}
+
+
+def nonphysical_state(T, q, r):
+    """``(k, reason)`` for the first output sample ``k`` that is not physical, else None.
+
+    Checks every sample (``T (N)``, ``q (N, 17)``, CG positions ``r (N, 7, 3)``):
+    a body of :data:`ABOVE_GROUND` with its centre of mass below the ground, or
+    a suspension beyond :data:`SUSPENSION_TRAVEL`. The model itself knows of
+    neither (the contacts are bilateral, the springs linear), so a run can
+    otherwise go on with the deck under the road. Sampled on the output grid:
+    the fall time is that of the first sample where it is seen.
+    """
+    first = []
+    for name, (low, high) in SUSPENSION_TRAVEL.items():
+        v = q[:, COORDINATES.index(name)]
+        out = np.nonzero((v < low) | (v > high))[0]
+        if out.size:
+            k = int(out[0])
+            what = "front suspension" if name == "s43" else "rear suspension"
+            unit = "m" if name == "s43" else "rad"
+            first.append((k, f"the {what} went beyond its travel ({name} = {v[k]:.4g} {unit}, "
+                             f"travel {low:g} to {high:g} {unit})"))
+    for body, label in ABOVE_GROUND.items():
+        z = r[:, BODIES.index(body), 2]
+        out = np.nonzero(z < 0)[0]
+        if out.size:
+            k = int(out[0])
+            first.append((k, f"{label} passed through the ground (centre of mass "
+                             f"z = {z[k]:.3g} m)"))
+    return min(first, key=lambda item: item[0]) if first else None
+
+
 def fall_reasons(max_roll, liftoff_tolerance):
     """Texts of the three fall events, in the order of :func:`_integrate_scipy`'s event vector."""
     tol = liftoff_tolerance
@@ -387,11 +441,13 @@ def _integrate_scipy(be, sc, p, y0, t_grid, *, alpha, beta, rtol, atol, max_roll
     stats = {"n_rhs": 0, "n_steps": 0}
     last = {}
 
+    implicit = method not in EXPLICIT_METHODS
+
     def fun(t, y):
         stats["n_rhs"] += 1
         qdd, lam = be.accelerations(t, y[:n], y[n:], p, sc.inputs_at(t, y[:n], y[n:]), alpha,
                                     beta)
-        if not (np.all(np.isfinite(qdd)) and np.all(np.isfinite(lam))):
+        if not (np.all(np.isfinite(qdd)) and np.all(np.isfinite(lam))) and not implicit:
             raise _Fall("the accelerations became non-finite")
         last["t"], last["y"], last["lam"] = t, y, lam
         return np.concatenate([y[n:], qdd])
@@ -419,8 +475,11 @@ def _integrate_scipy(be, sc, p, y0, t_grid, *, alpha, beta, rtol, atol, max_roll
     next_report = report_every
     while fell_at is None and solver.status == "running":
         t_old = solver.t
+        # An implicit method's Newton iterations may try wild states; it rejects them
+        # itself (and the step-size guard stops a run that cannot go on).
+        mode = "ignore" if implicit else "raise"
         try:
-            with np.errstate(over="raise", invalid="raise", divide="raise"):
+            with np.errstate(over=mode, invalid=mode, divide=mode):
                 msg = solver.step()
         except (_Fall, np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
             fell_at, reason = t_old, f"the integrator failed: {exc}"
