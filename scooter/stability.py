@@ -25,9 +25,14 @@ nonholonomic constraints ``B(q) qd = 0``:
    the forward speed do not feed back (their columns of ``A`` vanish in the other
    rows, which is checked); dropping them leaves the state matrix whose
    eigenvalues decide stability.
-5. *Modes.* The lateral eigenvalues are named as for the bicycle (weave,
-   capsize, castering), the in-plane ones of the scooter's suspensions bounce
-   and pitch; see :func:`name_lateral` and :func:`name_in_plane`.
+5. *Modes.* Each root is named from its eigenvector at that speed alone: the
+   lateral ones weave (oscillatory), castering (the most steer-dominated real
+   root) or capsize (the other real roots), the in-plane ones of the scooter's
+   suspensions bounce and pitch; see :func:`name_lateral` and
+   :func:`name_in_plane`. A sweep follows each root by continuity
+   (:func:`track`) and names it at every speed by the same rules.
+6. *Check.* :func:`settling_fit` and :func:`perturbation_run` fit the roots of
+   the full nonlinear model (:func:`matrix_pencil`) to compare.
 
 With the kept coordinates ``y`` and ``M_r = S^T M S`` (``S = dqd/du``), the
 second-order form ``M_r y'' + C y' + K y = 0`` has ``C = -M_r A_uu`` and
@@ -329,16 +334,20 @@ class ReducedEquations:
         x0[self.n_q + spec.speeds.index(spec.forward)] = speed
         eq = [self.state_names.index(c) for c in spec.equilibrium]
         eq_u = [self.state_names.index(f"{c}_d") for c in spec.equilibrium]
+        failed = "the static equilibrium of the suspensions did not converge"
         for _ in range(30):
             if not eq:
                 break
-            f = self.rhs(x0).real
-            if np.abs(f[eq_u]).max() < equilibrium_tol:
-                break
-            J = self.jacobian(x0, eq)[eq_u]
+            try:
+                f = self.rhs(x0).real
+                if np.abs(f[eq_u]).max() < equilibrium_tol:
+                    break
+                J = self.jacobian(x0, eq)[eq_u]
+            except RuntimeError as exc:          # the position problem failed on the way
+                raise RuntimeError(f"{failed} ({exc})") from None
             x0[eq] -= np.linalg.solve(J, f[eq_u])
         else:
-            raise RuntimeError("the static equilibrium of the suspensions did not converge")
+            raise RuntimeError(failed)
         self._q_last = self.coordinates(x0[:self.n_q])
         return x0
 
@@ -351,8 +360,8 @@ class Linearisation:
     ``A`` (k x k) is the state matrix of the kept states ``state_names``
     (coordinates, then their speeds, the same order); ``M, C, K`` the second-order
     form ``M y'' + C y' + K y = 0`` of the kept coordinates ``y``;
-    ``eigenvalues`` (k) and ``eigenvectors`` (k x k, columns) of ``A``, ordered
-    as ``modes``. ``A_full`` and ``full_state_names`` before dropping the ignorable
+    ``eigenvalues`` (k) and ``eigenvectors`` (k x k, columns) of ``A``, named
+    by ``modes`` (from the eigenvectors, see :func:`name_lateral`). ``A_full`` and ``full_state_names`` before dropping the ignorable
     states; ``q0, qd0`` the reference (all coordinates and speeds).
     """
 
@@ -624,7 +633,8 @@ class StabilityResult:
     def summary(self):
         """A few lines of text: critical speeds and stable ranges."""
         lines = [f"model {self.model}: {len(self.speeds)} speeds from {self.speeds.min():g} to "
-                 f"{self.speeds.max():g} m/s, modes {', '.join(dict.fromkeys(self.modes))}"]
+                 f"{self.speeds.max():g} m/s",
+                 f"  modes: {', '.join(dict.fromkeys(self.names.T.ravel()))}"]
         for name, vs in self.critical.items():
             lines.append(f"  {name}: crosses the imaginary axis at "
                          + (", ".join(f"{v:.10g}" for v in vs) + " m/s" if vs else "no speed"))
@@ -981,9 +991,10 @@ def perturbation_run(model="scooter", speed=5.0, params=None, *, roll=1e-6, alon
         count[0] += 1
         return be.rhs(t, y, p, u, alpha, beta)
 
-    t_eval = np.linspace(0.0, t_end, int(round(t_end / dt_out)) + 1)
-    sol = solve_ivp(fun, (0.0, t_end), np.concatenate([q, qd]), method="DOP853", rtol=rtol,
-                    atol=atol, t_eval=t_eval)
+    n_out = int(math.floor(t_end / dt_out + 1e-9))
+    t_eval = dt_out * np.arange(n_out + 1)          # uniform: the pencil needs equal steps
+    sol = solve_ivp(fun, (0.0, t_eval[-1]), np.concatenate([q, qd]), method="DOP853",
+                    rtol=rtol, atol=atol, t_eval=t_eval)
     if not sol.success:
         raise RuntimeError(f"the perturbation run failed: {sol.message}")
     phi, delta = sol.y[red.idx[roll_name]], sol.y[red.idx[steer_name]]
@@ -1005,24 +1016,48 @@ def perturbation_run(model="scooter", speed=5.0, params=None, *, roll=1e-6, alon
 _COLOURS = {"weave": "C0", "capsize": "C1", "castering": "C2", "bounce": "C3", "pitch": "C4"}
 
 
+_MARKERS = {"weave": "o", "capsize": "s", "castering": "^", "bounce": "D", "pitch": "v"}
+
+
+def _name_runs(names):
+    """``(name, mask)`` for each name of a column, the masks widened by one sample
+    so that consecutive runs of different names meet."""
+    out = []
+    for name in dict.fromkeys(names):
+        mask = names == name
+        wide = mask.copy()
+        wide[1:] |= mask[:-1]
+        out.append((str(name), wide))
+    return out
+
+
 def plot_eigenvalues(result, ax=None, imag=True, ylim=None):
-    """Real (solid) and imaginary (dotted) parts of the eigenvalues versus speed."""
+    """Real (solid) and imaginary (dotted) parts of the eigenvalues versus speed.
+
+    Each root is coloured by its name at that speed (``result.names``), so a
+    column that changes nature (a weave pair splitting into two capsize roots)
+    changes colour there. Only the upper half plane's imaginary parts are drawn.
+    """
     import matplotlib.pyplot as plt
     if ax is None:
         _fig, ax = plt.subplots(figsize=(7, 4.5))
     seen = set()
-    for j, name in enumerate(result.modes):
+    for j in range(result.eigenvalues.shape[1]):
         lam = result.eigenvalues[:, j]
-        label = name if name not in seen else None
-        seen.add(name)
-        ax.plot(result.speeds, lam.real, "-", color=_COLOURS.get(name, "k"), label=label)
-        if imag and j < len(result.modes) and lam.imag.max() > 0:
-            ax.plot(result.speeds, lam.imag, ":", color=_COLOURS.get(name, "k"))
+        for name, mask in _name_runs(result.names[:, j]):
+            colour = _COLOURS.get(name, "k")
+            label = name if name not in seen else None
+            seen.add(name)
+            ax.plot(result.speeds, np.where(mask, lam.real, np.nan), "-", color=colour,
+                    label=label)
+            if imag and np.nanmax(np.where(mask, lam.imag, np.nan), initial=0.0) > 0:
+                ax.plot(result.speeds, np.where(mask & (lam.imag > 0), lam.imag, np.nan), ":",
+                        color=colour)
     ax.axhline(0.0, color="k", lw=0.6)
     for a, b in result.stable:
         ax.axvspan(a, b, color="0.9", zorder=-1)
     ax.set_xlabel("speed v (m/s)")
-    ax.set_ylabel("eigenvalue (1/s): real solid, imaginary dotted")
+    ax.set_ylabel("real part (solid), imaginary (dotted) (1/s)")
     if ylim is not None:
         ax.set_ylim(*ylim)
     ax.legend(loc="best", fontsize="small")
@@ -1030,20 +1065,28 @@ def plot_eigenvalues(result, ax=None, imag=True, ylim=None):
     return ax
 
 
-def plot_root_locus(result, ax=None, xlim=None, ylim=None):
-    """The eigenvalues in the complex plane, coloured by mode, as the speed rises."""
+def plot_root_locus(result, ax=None, xlim=None, ylim=None, colorbar=True):
+    """The eigenvalues in the complex plane as the speed rises.
+
+    Marker colour is the speed (colour bar), marker shape the root's name at
+    that speed (legend); a thin grey line joins each column's roots.
+    """
     import matplotlib.pyplot as plt
     if ax is None:
         _fig, ax = plt.subplots(figsize=(6, 5))
-    seen = set()
-    for j, name in enumerate(result.modes):
+    vmin, vmax = float(result.speeds.min()), float(result.speeds.max())
+    sc = None
+    for j in range(result.eigenvalues.shape[1]):
         lam = result.eigenvalues[:, j]
-        ax.scatter(lam.real, lam.imag, c=result.speeds, cmap="viridis", s=8,
-                   marker="o", label=None)
-        if name not in seen:
-            ax.plot([], [], "o", color=_COLOURS.get(name, "k"), label=name)
-            seen.add(name)
-        ax.plot(lam.real, lam.imag, "-", lw=0.6, color=_COLOURS.get(name, "k"))
+        ax.plot(lam.real, lam.imag, "-", lw=0.5, color="0.6", zorder=1)
+        for name in dict.fromkeys(result.names[:, j]):
+            sel = result.names[:, j] == name
+            sc = ax.scatter(lam.real[sel], lam.imag[sel], c=result.speeds[sel], cmap="viridis",
+                            vmin=vmin, vmax=vmax, s=14, marker=_MARKERS.get(str(name), "o"),
+                            zorder=2, linewidths=0)
+    for name in dict.fromkeys(result.names.T.ravel()):
+        ax.scatter([], [], marker=_MARKERS.get(str(name), "o"), color="0.3", s=20,
+                   label=str(name))
     ax.axvline(0.0, color="k", lw=0.6)
     ax.set_xlabel("real part (1/s)")
     ax.set_ylabel("imaginary part (rad/s)")
@@ -1051,9 +1094,10 @@ def plot_root_locus(result, ax=None, xlim=None, ylim=None):
         ax.set_xlim(*xlim)
     if ylim is not None:
         ax.set_ylim(*ylim)
-    ax.legend(loc="best", fontsize="small")
-    ax.set_title(f"{result.model}: root locus, speed {result.speeds.min():g}-"
-                 f"{result.speeds.max():g} m/s (colour)")
+    ax.legend(loc="best", fontsize="small", title="mode (marker)")
+    if colorbar and sc is not None:
+        ax.figure.colorbar(sc, ax=ax, label="speed v (m/s)")
+    ax.set_title(f"{result.model}: root locus")
     return ax
 
 
