@@ -73,14 +73,16 @@ def test_threads_share_one_instance_and_its_hooks(model, numba_backend):  # noqa
     rng = np.random.default_rng(12)
     states = [rng.normal(scale=0.3, size=(200, 2 * be.n)) for _ in range(3)]
 
+    u = np.zeros(len(be.model.inputs))
+
     def work(ys):
         out = []
         for y in ys:
-            qdd, lam = be.accelerations(0.1, y[:be.n], y[be.n:], p, np.zeros(7))
-            out.append(np.concatenate([qdd, lam, be.rhs(0.1, y, p, np.zeros(7)),
+            qdd, lam = be.accelerations(0.1, y[:be.n], y[be.n:], p, u)
+            out.append(np.concatenate([qdd, lam, be.rhs(0.1, y, p, u),
                                        be.body_positions(y[:be.n], p).ravel(),
                                        be.constraint_terms(0.1, y[:be.n], y[be.n:], p,
-                                                           np.zeros(7))[1].ravel()]))
+                                                           u)[1].ravel()]))
         return np.array(out)
     sequential = [work(ys) for ys in states]
     threaded = _in_threads(work, [(ys,) for ys in states])
