@@ -258,7 +258,7 @@ class ScooterScene:
         text = f"t = {t:5.2f} s   x2dot = {v:5.2f} m/s ({v * 3.6:4.1f} km/h)"
         u = getattr(res, "u", None)
         if u is not None and u.shape[1] > 7 and np.any(u[:, 7] != 0):  # a steering rider
-            text += f"   delta = {res.q[k, 10]:+.3f} rad   T_delta = {u[k, 7]:+5.2f} N m"
+            text += f"  delta {res.q[k, 10]:+.3f} rad  T {u[k, 7]:+5.2f} N m"
         self.stamp.set_text(text)
         fell = res.fell_at is not None and t >= res.fell_at - 1e-9
         self.note.set_text(f"stopped at t = {res.fell_at:.3f} s: {res.fall_reason}" if fell else "")
