@@ -39,12 +39,12 @@ import sympy as sp
 
 from .kinematics import Frame, rot_y
 from .newton_euler import RigidBody, inertia_tensor
-from .system import MultibodySystem
+from .system import ModelData, MultibodySystem
 from .wheels import KnifeEdgeWheel
 
 __all__ = ["BICYCLE_COORDINATES", "BICYCLE_CONSTRAINTS", "BENCHMARK_PARAMETERS",
            "BENCHMARK_REFERENCE", "bicycle_parameters", "bicycle_parameter_vector",
-           "build_bicycle", "bicycle_model"]
+           "build_bicycle", "bicycle_model", "bicycle_data", "bicycle_initial_state"]
 
 BICYCLE_COORDINATES = ("x", "y", "z", "psi", "phi", "theta", "delta", "thetaR", "thetaF",
                        "xiR", "xiF")
@@ -205,6 +205,40 @@ def build_bicycle() -> MultibodySystem:
     return system
 
 
+def bicycle_data(params=None) -> ModelData:
+    """What the bicycle hands down to the generic layers (:class:`~scooter.system.ModelData`).
+
+    Position problem: ``z, theta, xiR, xiF`` from the guess ``(rR, 0, pi/2, pi/2)``
+    (book section 9.1); independent speeds ``x_d`` (forward), ``phi_d``, ``delta_d``.
+    Falls: the roll ``phi``; normal forces ``-lambda`` of ``rPR_z`` and ``rPF_z``.
+    """
+    params = bicycle_parameters() if params is None else params
+    mass = params["mR"] + params["mB"] + params["mH"] + params["mF"]
+    return ModelData(
+        parameter_values=tuple(float(v) for v in bicycle_parameter_vector(params)),
+        reference={"z": params["rR"], "theta": 0.0, "xiR": math.pi / 2, "xiF": math.pi / 2},
+        dependent=("z", "theta", "xiR", "xiF"), independent_speeds=("x", "phi", "delta"),
+        roll="phi", roll_label="roll",
+        normal_forces=(("rPR_z", -1.0, "rear wheel"), ("rPF_z", -1.0, "front wheel")),
+        weight=mass * params["g"])
+
+
+def bicycle_initial_state(backend, speed=4.0, roll=0.0, roll_rate=0.0, steer=0.0,
+                          steer_rate=0.0, params=None):
+    """``(q0, qd0)`` of the bicycle running straight at ``speed`` (m/s) (book section 9.1).
+
+    ``roll, steer`` (rad) fix ``phi, delta``; ``roll_rate, steer_rate`` (rad/s)
+    their speeds; the pitch, the rear-wheel height and the contact angles follow
+    from the holonomic constraints, the other speeds from the nonholonomic ones.
+    """
+    from .initial import model_initial_state
+    p = bicycle_parameter_vector(params)
+    return model_initial_state(backend, p, coordinates={"phi": roll, "delta": steer},
+                               speeds={"x": speed, "phi": roll_rate, "delta": steer_rate})
+
+
 def bicycle_model(use_cache: bool = True, progress: bool = False):
     """The derived benchmark bicycle (a :class:`~scooter.system.DerivedModel`), cached on disk."""
-    return build_bicycle().derive(use_cache=use_cache, progress=progress)
+    model = build_bicycle().derive(use_cache=use_cache, progress=progress)
+    model.data = bicycle_data()
+    return model

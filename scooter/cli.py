@@ -3,6 +3,8 @@
 Commands
 --------
 ``simulate SCENARIO``  run one of the five scenarios, print a summary, optionally save ``.npz``
+``simulate --model M`` run another model (``benchmark-bicycle``, ``rolling-disc``) from
+                       ``--speed`` and ``--roll``
 ``cache clear|info``   empty or describe the on-disk cache
 ``bench``              benchmark the backends (module :mod:`scooter.bench`)
 ``animate SCENARIO``   write a 3-D animation (module :mod:`scooter.animation`)
@@ -193,8 +195,77 @@ def check_outputs(**options):
                 raise UsageError(str(exc)) from None
 
 
+_SCOOTER_ONLY = ("torque_slope", "amplitude", "omega", "controller", "gain", "torque_limit",
+                 "offset", "radius")
+
+
+def _cmd_simulate_model(args):
+    """``simulate --model NAME``: any model of :mod:`scooter.catalog` from a running state."""
+    from .backends import DEFAULT_BACKEND, available_backends, get_backend
+    from .catalog import MODEL_NAMES, get_model, running_state
+    from .simulate import DEFAULT_ATOL, DEFAULT_RTOL, METHODS, simulate_model
+    if args.model not in MODEL_NAMES:
+        raise UsageError(f"unknown model {args.model!r}; choose one of: {', '.join(MODEL_NAMES)}")
+    if args.scenario is not None:
+        raise UsageError(f"a scenario ({args.scenario!r}) is for the scooter; --model "
+                         f"{args.model} runs from --speed and --roll")
+    for name in _SCOOTER_ONLY + ("set",):
+        if getattr(args, name, None) not in (None, []):
+            raise UsageError(f"--{name.replace('_', '-')} applies to the scooter's scenarios "
+                             f"only, not to --model {args.model}")
+    backend = args.backend or DEFAULT_BACKEND
+    if backend not in available_backends():
+        raise UsageError(f"unknown backend {backend!r}; available backends: "
+                         f"{', '.join(available_backends())}")
+    for name in ("t_end", "speed", "roll", "roll_rate", "alpha", "beta", "rtol", "atol"):
+        value = getattr(args, name)
+        if value is not None and not math.isfinite(value):
+            raise UsageError(f"--{name.replace('_', '-')} must be a finite number, got {value}")
+    speed = 5.0 if args.speed is None else args.speed
+    roll = 0.0 if args.roll is None else args.roll
+    t_end = 5.0 if args.t_end is None else args.t_end
+    if not 0 <= speed <= 50:
+        raise UsageError(f"--speed must be in [0, 50] m/s, got {speed}")
+    if not abs(roll) < math.pi / 4:
+        raise UsageError(f"--roll must be in (-pi/4, pi/4) rad, got {roll}")
+    if not 0 < t_end <= 1000:
+        raise UsageError(f"--t-end must be in (0, 1000] s, got {t_end}")
+    choice = getattr(args, "integrator", "auto")
+    if choice != "auto" and choice not in METHODS:
+        raise UsageError(f"unknown integrator {choice!r}; choose one of: auto, "
+                         f"{', '.join(METHODS)}")
+    check_outputs(output=(args.output, (".npz",)))
+    if args.plot:
+        raise UsageError(f"--plot draws the scooter's summary figure; not for --model {args.model}")
+    model = get_model(args.model, progress=not args.quiet)
+    be = get_backend(backend, model, progress=not args.quiet)
+    q0, qd0 = running_state(args.model, be, speed=speed, roll=roll,
+                            roll_rate=args.roll_rate or 0.0)
+    extra = {k: v for k, v in (("max_steps", args.max_steps), ("min_step", args.min_step),
+                               ("liftoff_tolerance", args.liftoff_tolerance)) if v is not None}
+    result = simulate_model(
+        model, (q0, qd0), t_end, backend=backend, alpha=args.alpha, beta=args.beta,
+        rtol=args.rtol if args.rtol is not None else DEFAULT_RTOL,
+        atol=args.atol if args.atol is not None else DEFAULT_ATOL,
+        method="RK45" if choice == "auto" else choice,
+        integrator="auto" if choice == "auto" else "scipy", progress=not args.quiet, **extra)
+    result.meta["settings"] = {"speed": speed, "roll": roll, "roll_rate": args.roll_rate or 0.0}
+    print(result.summary())
+    if args.output:
+        result.save_npz(args.output)
+        print(f"wrote {args.output}")
+    return 0
+
+
 def _cmd_simulate(args):
     from .simulate import simulate
+    if getattr(args, "model", None) not in (None, "scooter"):
+        return _cmd_simulate_model(args)
+    if args.scenario is None:
+        raise UsageError("simulate needs a SCENARIO (or --model NAME)")
+    if getattr(args, "roll", None) not in (None, 0.0):
+        raise UsageError("--roll is for --model benchmark-bicycle or rolling-disc; the scooter "
+                         "starts upright (use --roll-rate)")
     kwargs = simulation_kwargs(args)
     check_outputs(output=(args.output, (".npz",)), plot=(args.plot, (".png", ".pdf", ".svg")))
     try:
@@ -249,8 +320,15 @@ def _build_parser(plugin=None):
     parser = _Parser(prog="python -m scooter", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    p = sub.add_parser("simulate", help="run a scenario and print a summary")
-    add_simulation_arguments(p)
+    p = sub.add_parser("simulate", help="run a scenario (or another model) and print a summary")
+    add_simulation_arguments(p, scenario=False)
+    from .scenarios import scenario_names
+    p.add_argument("scenario", nargs="?", default=None,
+                   help="one of: " + ", ".join(scenario_names()) + " (the scooter)")
+    p.add_argument("--model", default=None,
+                   help="scooter (default), benchmark-bicycle or rolling-disc")
+    p.add_argument("--roll", type=float, default=None, metavar="RAD",
+                   help="initial roll (lean) of --model benchmark-bicycle or rolling-disc, rad")
     p.add_argument("--output", default=None, help="write the result to FILE.npz")
     p.add_argument("--plot", default=None, help="write the scenario's summary figure (PNG)")
     p.set_defaults(func=_cmd_simulate)

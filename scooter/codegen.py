@@ -164,35 +164,41 @@ def augmented_pattern(model):
     return P
 
 
-def _reference_state(model, params):
-    """An upright reference ``q``: the thesis' starting guess where the names match, else 0."""
-    from .initial import SCOOTER_DEPENDENT_COORDINATES, SCOOTER_POSITION_GUESS
+def _reference_state(model):
+    """An upright reference ``q``: the model's :class:`~scooter.system.ModelData` reference, else 0."""
     names = [str(s) for s in model.q]
     q = np.zeros(len(names))
-    for name, value in zip(SCOOTER_DEPENDENT_COORDINATES, SCOOTER_POSITION_GUESS(params)):
+    data = getattr(model, "data", None)
+    for name, value in (data.reference.items() if data is not None else ()):
         if name in names:
             q[names.index(name)] = value
     return q
+
+
+def _sample_parameters(model):
+    """The model's default parameter values, or ones when it hands down none."""
+    data = getattr(model, "data", None)
+    if data is not None and len(data.parameter_values) == len(model.parameters):
+        return np.array(data.parameter_values, dtype=float)
+    return np.ones(len(model.parameters))
 
 
 def _sample_matrices(model, dyn_source, seed=20240611):
     """Numerical augmented matrices at the reference state and pseudo-random states around it.
 
     ``dyn_source`` (the text of ``eval_dynamics``) is run as plain Python with the
-    default parameters. The reference state keeps the entries that vanish when
+    model's default parameters. The reference state keeps the entries that vanish when
     upright at zero, so that no pivot is chosen among them. Singular or
     non-finite samples are left out.
     """
-    from .parameters import Parameters
     namespace = {"math": math, "np": np}
     exec(dyn_source, namespace)  # noqa: S102 (our own generated text)
     f = namespace["eval_dynamics"]
     n, nb6, nu = len(model.q), model.L.rows, len(model.inputs)
     mh = len(model.holonomic_names)
     m = mh + len(model.nonholonomic_names)
-    params = Parameters()
-    p = params.vector([str(s) for s in model.parameters])
-    q_ref = _reference_state(model, params)
+    p = _sample_parameters(model)
+    q_ref = _reference_state(model)
     rng = np.random.default_rng(seed)
     out = []
     for scale in (0.0, 0.01, 0.1, 0.1, 0.3, 0.3, 1.0):

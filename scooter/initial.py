@@ -13,24 +13,16 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import root
 
-from .model import COORDINATES
+from .model import (COORDINATES, SCOOTER_DEPENDENT_COORDINATES, SCOOTER_INDEPENDENT_SPEEDS,
+                    SCOOTER_POSITION_GUESS)
 
 __all__ = ["InitialConditionError", "solve_position", "solve_velocity",
            "SCOOTER_DEPENDENT_COORDINATES", "SCOOTER_POSITION_GUESS", "SCOOTER_INDEPENDENT_SPEEDS",
-           "scooter_initial_state"]
+           "scooter_initial_state", "model_initial_state"]
 
 
 class InitialConditionError(ValueError):
     """The position (or velocity) problem has no acceptable solution from the given data."""
-
-
-SCOOTER_DEPENDENT_COORDINATES = ("z2", "theta2", "phi82", "theta82", "xi5", "xi7", "eta5", "eta7")
-SCOOTER_INDEPENDENT_SPEEDS = ("y2", "phi2", "theta54", "xi5", "xi7")
-
-
-def SCOOTER_POSITION_GUESS(params):
-    """The thesis' starting guess ``(zB + 1, 0, 0, 0, pi/2, pi/2, 2 pi, 2 pi)`` (book section 7.1)."""
-    return np.array([params.zB + 1.0, 0.0, 0.0, 0.0, np.pi / 2, np.pi / 2, 2 * np.pi, 2 * np.pi])
 
 
 def solve_position(backend, q_guess, dependent, p, u, t=0.0, tol=1e-13, max_iter=200):
@@ -93,6 +85,48 @@ def solve_velocity(backend, q, qd_independent, independent, p, u, t=0.0):
     qd[independent] = qd_independent
     qd[dependent] = np.linalg.solve(Dd, rhs)
     return qd
+
+
+def model_initial_state(backend, p, coordinates=None, speeds=None, u=None, t=0.0):
+    """``(q0, qd0)`` of any model from the data it hands down (book chapter 7).
+
+    Parameters
+    ----------
+    backend : Backend
+        Of a model with :class:`~scooter.system.ModelData` (``model.data``).
+    p : array
+        Parameter vector (``model.parameters`` order).
+    coordinates : dict, optional
+        ``{name: value}`` of coordinates fixed at other values than the model's
+        reference (the dependent ones are solved from ``C(q, t) = 0``; a value
+        given for one of them is its starting guess).
+    speeds : dict, optional
+        ``{name: value}`` of the model's independent speeds (0 for those not given).
+    u : array, optional
+        Inputs at ``t`` (zeros by default).
+    """
+    model = backend.model
+    data = model.data
+    if data is None:
+        raise ValueError(f"model {model.name!r} hands down no ModelData (model.data): give "
+                         "the initial state (q0, qd0) yourself")
+    names = [str(s) for s in model.q]
+    for label, given, allowed in (("coordinates", coordinates or {}, names),
+                                  ("speeds", speeds or {}, data.independent_speeds)):
+        unknown = [k for k in given if k not in allowed]
+        if unknown:
+            raise ValueError(f"unknown {label} {unknown} for model {model.name!r}; allowed: "
+                             f"{', '.join(allowed)}")
+    q_guess = np.zeros(len(names))
+    for name, value in {**data.reference, **(coordinates or {})}.items():
+        q_guess[names.index(name)] = float(value)
+    u = np.zeros(len(model.inputs)) if u is None else np.asarray(u, dtype=float)
+    p = np.asarray(p, dtype=float)
+    q0 = solve_position(backend, q_guess, [names.index(c) for c in data.dependent], p, u, t)
+    independent = [names.index(c) for c in data.independent_speeds]
+    qd_ind = np.array([float((speeds or {}).get(c, 0.0)) for c in data.independent_speeds])
+    qd0 = solve_velocity(backend, q0, qd_ind, independent, p, u, t)
+    return q0, qd0
 
 
 def scooter_initial_state(backend, params, speed, u0, roll_rate=0.0):

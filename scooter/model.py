@@ -32,11 +32,12 @@ import sympy as sp
 from .kinematics import Frame
 from .newton_euler import RigidBody, inertia_tensor
 from .parameters import PARAMETER_NAMES
-from .system import MultibodySystem
+from .system import ModelData, MultibodySystem
 from .wheels import ToroidalWheel
 
 __all__ = ["COORDINATES", "CONSTRAINTS", "BODIES", "INPUTS", "build_scooter", "scooter_model",
-           "symbols"]
+           "symbols", "scooter_data", "SCOOTER_DEPENDENT_COORDINATES",
+           "SCOOTER_INDEPENDENT_SPEEDS", "SCOOTER_POSITION_GUESS"]
 
 COORDINATES = ("x2", "y2", "z2", "psi2", "theta2", "phi2", "phi82", "theta82", "theta62",
                "theta76", "delta", "s43", "theta54", "xi5", "xi7", "eta5", "eta7")
@@ -45,6 +46,34 @@ CONSTRAINTS = ("rPF_z", "rPR_z", "tLF_z", "tTF_z", "tLR_z", "tTR_z", "phi82", "t
 INPUTS = ("tau", "phi82_ref", "phi82_ref_d", "phi82_ref_dd", "theta82_ref", "theta82_ref_d",
           "theta82_ref_dd", "T_delta")
 BODIES = ("2", "3", "4", "5", "6", "7", "8")
+#: The position problem (book section 7.1): coordinates solved from ``C = 0``.
+SCOOTER_DEPENDENT_COORDINATES = ("z2", "theta2", "phi82", "theta82", "xi5", "xi7", "eta5", "eta7")
+#: The velocity problem (book section 7.2): speeds given, the others follow.
+SCOOTER_INDEPENDENT_SPEEDS = ("y2", "phi2", "theta54", "xi5", "xi7")
+
+
+def SCOOTER_POSITION_GUESS(params):
+    """The thesis' starting guess ``(zB + 1, 0, 0, 0, pi/2, pi/2, 2 pi, 2 pi)`` (book section 7.1)."""
+    import numpy as np
+    return np.array([params.zB + 1.0, 0.0, 0.0, 0.0, np.pi / 2, np.pi / 2, 2 * np.pi, 2 * np.pi])
+
+
+def scooter_data(params=None) -> ModelData:
+    """What the scooter hands down to the generic layers (:class:`~scooter.system.ModelData`).
+
+    Falls: the deck roll ``phi2``; the normal forces ``-lambda`` of ``rPF_z``
+    (front) and ``rPR_z`` (rear).
+    """
+    from .parameters import Parameters
+    params = Parameters() if params is None else params
+    guess = SCOOTER_POSITION_GUESS(params)
+    return ModelData(
+        parameter_values=tuple(float(v) for v in params.vector()),
+        reference=dict(zip(SCOOTER_DEPENDENT_COORDINATES, (float(v) for v in guess))),
+        dependent=SCOOTER_DEPENDENT_COORDINATES, independent_speeds=SCOOTER_INDEPENDENT_SPEEDS,
+        roll="phi2", roll_label="deck roll",
+        normal_forces=(("rPF_z", -1.0, "front wheel"), ("rPR_z", -1.0, "rear wheel")),
+        weight=float(params.total_mass * params.grav))
 BODY_NAMES = {"2": "deck", "3": "stem and handlebar", "4": "front slider", "5": "front wheel",
               "6": "rear swing arm", "7": "rear wheel", "8": "rider"}
 
@@ -165,9 +194,11 @@ def scooter_model(use_cache: bool = True, progress: bool = True):
         if key is not None:
             model = cache.load("derived", key)
             if model is not None and model.key == key:
+                model.data = scooter_data()
                 _IN_MEMORY[memory_key] = model
                 return model
     model = build_scooter().derive(use_cache=use_cache, progress=progress)
+    model.data = scooter_data()
     if use_cache:
         cache.store("scooter-index", source_key, model.key)
         _IN_MEMORY[memory_key] = model

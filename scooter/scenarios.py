@@ -88,6 +88,28 @@ class Scenario:
             u += self.controller(t, q, qd)
         return u
 
+    def compiled_inputs(self, model):
+        """The input spec of the numba kernel ``controlled_inputs`` (book section 10.3).
+
+        ``[K, i_tau, i_f, A, w]`` (``u[i_tau] = K t``; the rider's motion
+        ``A sin(w t)`` and its derivatives from ``u[i_f]``), followed by the
+        controller's compiled block; None if the controller has no compiled form.
+        """
+        names = [str(s) for s in model.inputs]
+        i_f = -1
+        if self.rider_axis == "roll":
+            i_f = names.index("phi82_ref")
+        elif self.rider_axis == "pitch":
+            i_f = names.index("theta82_ref")
+        spec = np.array([self.torque_sign * self.torque_slope, names.index("tau"), i_f,
+                         self.amplitude, self.omega], dtype=float)
+        if self.controller is not None:   # book section 11.5: the controller's compiled block
+            block = self.controller.compiled()
+            if block is None:
+                return None
+            spec = np.concatenate([spec, block])
+        return spec
+
     def validated(self) -> "Scenario":
         checks = [
             ("t_end", self.t_end, lambda x: 0 < x <= 1000, "in (0, 1000] s"),

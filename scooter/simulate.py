@@ -25,36 +25,30 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy
-from scipy.integrate import BDF, DOP853, RK23, RK45, Radau
-from scipy.optimize import brentq
 
 from .atomic import atomic_path, json_text
 from .backends import DEFAULT_BACKEND, get_backend
+from .integration import (DEFAULT_MAX_STEPS, DEFAULT_MIN_STEP, EXPLICIT_METHODS, METHODS,
+                          FallCriteria, FunctionInputs, ZeroInputs, guard_reason,
+                          integrate_scipy)
 from .initial import scooter_initial_state
 from .model import BODIES, CONSTRAINTS, COORDINATES, INPUTS, scooter_model
 from .parameters import Parameters
 from .scenarios import Scenario, get_scenario
+from .system import DerivedModel
 
-__all__ = ["simulate", "SimulationResult", "METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL",
+__all__ = ["simulate", "simulate_model", "SimulationResult", "ModelResult", "METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL",
            "DEFAULT_MAX_STEPS", "DEFAULT_MIN_STEP", "normal_forces"]
 
-METHODS = {"RK45": RK45, "DOP853": DOP853, "RK23": RK23, "Radau": Radau, "BDF": BDF}
-#: The explicit methods; ``Radau`` and ``BDF`` are implicit (for stiff suspensions).
-EXPLICIT_METHODS = ("RK45", "DOP853", "RK23")
 DEFAULT_RTOL = 1e-7
 DEFAULT_ATOL = 1e-9
 #: Smallest tolerances double precision can meet: scipy's floor ``100 eps`` for
 #: ``rtol``, and an ``atol`` far below any length (m), angle (rad) or speed of the model.
 MIN_RTOL = 100 * np.finfo(float).eps
 MIN_ATOL = 1e-15
-#: Step budget of a run (accepted steps) and the shortest step allowed (s). The
-#: thesis scenarios take 780 - 2 850 steps for 10 s at the default tolerances.
-DEFAULT_MAX_STEPS = 50_000
-DEFAULT_MIN_STEP = 1e-10
 #: Largest Baumgarte coefficient accepted (1/s): far beyond any use (the thesis
 #: takes 50), small enough that ``beta^2`` and ``2 alpha`` cannot overflow.
 MAX_BAUMGARTE = 1e6
-_PHI2 = COORDINATES.index("phi2")
 
 
 def normal_forces(lam):
@@ -184,33 +178,195 @@ def _check_positive(name, value, upper=None, allow_zero=False, lower=None):
         raise ValueError(f"{name} must be a finite number {rng}, got {value!r}")
 
 
-def guard_reason(kind, t, n_steps, method, max_steps, min_step):
-    """The text of a run stopped by a guard: ``kind`` is ``"steps"`` or ``"step size"``."""
-    if kind == "steps":
-        mean = f", mean step {t / n_steps:.2g} s" if n_steps and t > 0 else ""
-        text = f"the step budget of {max_steps} steps ran out at t = {t:.4g} s{mean}"
-        more = "raise --max-steps (max_steps)"
+@dataclass
+class ModelResult:
+    """A run of any :class:`~scooter.system.DerivedModel` (book section 8.2).
+
+    Arrays sampled every ``dt_out`` seconds: ``t (N)``, ``q, qd (N, n)``, ``u (N,
+    n_inputs)``, ``lam, residual (N, m)`` (holonomic values, then nonholonomic
+    velocities), ``energy (N)`` (J), ``r (N, k, 3)`` (CG of the bodies) and
+    ``points`` (name -> ``(N, 3)``). ``fell_at`` is the time of a fall (s) or None.
+    """
+
+    model: str
+    backend: str
+    coordinates: tuple
+    constraints: tuple
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    u: np.ndarray
+    lam: np.ndarray
+    residual: np.ndarray
+    energy: np.ndarray
+    r: np.ndarray
+    points: dict
+    fell_at: float | None
+    fall_reason: str | None
+    meta: dict = field(default_factory=dict)
+
+    def __getitem__(self, name):
+        """The time history of a coordinate (``"phi"``) or speed (``"phi_d"``)."""
+        if name in self.coordinates:
+            return self.q[:, self.coordinates.index(name)]
+        if name.endswith("_d") and name[:-2] in self.coordinates:
+            return self.qd[:, self.coordinates.index(name[:-2])]
+        raise KeyError(f"unknown coordinate {name!r}; coordinates: {', '.join(self.coordinates)}")
+
+    @property
+    def fell(self) -> bool:
+        return self.fell_at is not None
+
+    def save_npz(self, path):
+        """Write the arrays and ``meta`` (JSON) to an ``.npz`` file, atomically."""
+        path = str(path)
+        if not path.endswith(".npz"):
+            path += ".npz"
+        with atomic_path(path) as tmp:
+            np.savez_compressed(
+                tmp, t=self.t, q=self.q, qd=self.qd, lam=self.lam, residual=self.residual,
+                energy=self.energy, r=self.r, u=self.u, coordinates=np.array(self.coordinates),
+                constraints=np.array(self.constraints), meta=json_text(self.meta),
+                **{f"point_{k}": v for k, v in self.points.items()})
+        return path
+
+    def summary(self) -> str:
+        """A few lines on the run."""
+        lines = [f"model {self.model}, backend {self.backend}: simulated {self.t[-1]:.3f} s in "
+                 f"{self.meta['wall_time_s']:.2f} s wall ({self.meta['n_steps']} steps, "
+                 f"{self.meta['n_rhs']} right-hand sides)",
+                 f"FELL at t = {self.fell_at:.3f} s: {self.fall_reason}" if self.fell
+                 else "completed without a fall",
+                 f"max |residual| {np.abs(self.residual).max():.2e}",
+                 f"energy: {self.energy[0]:.6f} J at start, {self.energy[-1]:.6f} J at end"]
+        return "\n".join(lines)
+
+
+def _state_vector(initial_state, n):
+    """``y0 = [q0; qd0]`` from ``(q0, qd0)`` or a vector of ``2 n`` values, checked."""
+    if isinstance(initial_state, tuple) and len(initial_state) == 2:
+        y0 = np.concatenate([np.ravel(initial_state[0]), np.ravel(initial_state[1])])
     else:
-        text = f"the step size fell below the minimum {min_step:g} s at t = {t:.4g} s"
-        more = "lower --min-step (min_step)"
-    if method in EXPLICIT_METHODS:
-        return (text + ": too stiff for the explicit integrator: try --integrator Radau "
-                f"(or BDF), or {more}")
-    return text + f": {more}, or loosen the tolerances"
+        y0 = np.ravel(np.asarray(initial_state, dtype=float))
+    y0 = np.asarray(y0, dtype=float)
+    if y0.size != 2 * n:
+        raise ValueError(f"initial_state must be (q0, qd0) with {n} values each, or {2 * n} "
+                         f"values, got {y0.size}")
+    if not np.all(np.isfinite(y0)):
+        raise ValueError("initial_state must be finite")
+    return y0
 
 
-class _Fall(Exception):
-    pass
+def simulate_model(model, initial_state, t_end, *, inputs=None, backend=DEFAULT_BACKEND,
+                   params=None, alpha=50.0, beta=50.0, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL,
+                   dt_out=None, method="RK45", integrator="auto", max_steps=DEFAULT_MAX_STEPS,
+                   min_step=DEFAULT_MIN_STEP, max_roll=math.pi / 4, liftoff_tolerance=None,
+                   progress=False) -> ModelResult:
+    """Simulate any :class:`~scooter.system.DerivedModel` from a state (book section 8.2).
+
+    Parameters
+    ----------
+    model : DerivedModel
+        The system; its :class:`~scooter.system.ModelData` (``model.data``), if any,
+        gives default parameters and the fall criteria.
+    initial_state : (q0, qd0) or array of 2 n
+        A consistent state (see :func:`scooter.initial.model_initial_state`).
+    t_end : float
+        Duration (s).
+    inputs : None, callable or inputs object
+        None: every input zero (compiled); ``f(t, q, qd) -> u``; or an object with
+        ``inputs_at(t, q, qd)`` (and optionally ``compiled_inputs(model)``).
+    backend : str
+        A registered backend.
+    params : array, optional
+        Parameter vector in ``model.parameters`` order (default: the model's data).
+    """
+    wall0 = time.perf_counter()
+    _check_positive("t_end", t_end)
+    _check_positive("alpha", alpha, upper=MAX_BAUMGARTE, allow_zero=True)
+    _check_positive("beta", beta, upper=MAX_BAUMGARTE, allow_zero=True)
+    _check_positive("rtol", rtol, upper=0.1, lower=MIN_RTOL)
+    _check_positive("atol", atol, upper=1.0, lower=MIN_ATOL)
+    _check_positive("max_roll", max_roll, upper=math.pi)
+    if dt_out is None:
+        dt_out = min(0.01, t_end / 10)
+    _check_positive("dt_out", dt_out, upper=t_end)
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; choose one of: {', '.join(METHODS)}")
+    if integrator not in ("auto", "scipy"):
+        raise ValueError(f"unknown integrator {integrator!r}; choose 'auto' or 'scipy'")
+    nu = len(model.inputs)
+    if inputs is None:
+        inputs = ZeroInputs(nu)
+    elif not hasattr(inputs, "inputs_at"):
+        if not callable(inputs):
+            raise ValueError("inputs must be None, a function f(t, q, qd) or an object with "
+                             "inputs_at(t, q, qd)")
+        inputs = FunctionInputs(inputs, nu)
+    if params is None:
+        data = getattr(model, "data", None)
+        if data is None or len(data.parameter_values) != len(model.parameters):
+            raise ValueError(f"model {model.name!r} hands down no parameter values: give params")
+        params = data.parameter_values
+    p = np.asarray(params, dtype=float).reshape(-1)
+    if p.size != len(model.parameters) or not np.all(np.isfinite(p)):
+        raise ValueError(f"params must be {len(model.parameters)} finite values in the order "
+                         f"{[str(s) for s in model.parameters]}")
+    be = get_backend(backend, model, progress=progress)
+    y0 = _state_vector(initial_state, be.n)
+    t_grid = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
+    t_grid[-1] = min(t_grid[-1], t_end)
+    say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda msg: None)
+    falls = FallCriteria.for_model(model, max_roll, liftoff_tolerance)
+    compiled = getattr(be, "integrate", None) if integrator == "auto" and method == "RK45" else None
+    make = getattr(inputs, "compiled_inputs", None)
+    if make is None or make(model) is None:   # inputs only Python can evaluate
+        compiled = None
+    run = compiled if compiled is not None else integrate_scipy
+    T, Y, fell_at, reason, n_steps, n_rhs = run(
+        be, inputs, p, y0, t_grid, alpha=alpha, beta=beta, rtol=rtol, atol=atol, falls=falls,
+        method=method, say=say, max_steps=int(max_steps), min_step=float(min_step))
+    integrate_s = time.perf_counter() - wall0
+    n, N = be.n, len(T)
+    k = len(model.body_names)
+    out = {"lam": np.zeros((N, be.m)), "residual": np.zeros((N, be.m)), "energy": np.zeros(N),
+           "r": np.zeros((N, k, 3)), "u": np.zeros((N, nu))}
+    points = {name: np.zeros((N, 3)) for name in model.points}
+    for i in range(N):
+        out["u"][i] = inputs.inputs_at(T[i], Y[i, :n], Y[i, n:])
+        with np.errstate(all="ignore"):
+            s = be.sample(T[i], Y[i, :n], Y[i, n:], p, out["u"][i], alpha, beta)
+        out["lam"][i], out["residual"][i], out["energy"][i] = s["lam"], s["residual"], s["energy"]
+        out["r"][i] = s["positions"]
+        for name, v in s["points"].items():
+            points[name][i] = v
+    meta = {"model": model.name, "backend": be.name, "t_end": float(t_end),
+            "parameters": dict(zip(map(str, model.parameters), map(float, p))),
+            "alpha": alpha, "beta": beta, "rtol": rtol, "atol": atol, "method": method,
+            "dt_out": dt_out, "max_roll": max_roll,
+            "liftoff_tolerance_N": falls.liftoff_tolerance, "fell_at": fell_at,
+            "fall_reason": reason, "wall_time_s": time.perf_counter() - wall0,
+            "integration_time_s": integrate_s, "n_rhs": n_rhs, "n_steps": n_steps,
+            "integrator": "compiled" if compiled else "scipy", "versions": _versions()}
+    return ModelResult(model=model.name, backend=be.name,
+                       coordinates=tuple(map(str, model.q)),
+                       constraints=tuple(model.holonomic_names) + tuple(model.nonholonomic_names),
+                       t=T, q=Y[:, :n], qd=Y[:, n:], points=points, fell_at=fell_at,
+                       fall_reason=reason, meta=meta, **out)
 
 
-def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None, t_end=None,
-             speed=None, torque_slope=None, amplitude=None, omega=None, alpha=50.0, beta=50.0,
+def simulate(scenario="constant-speed", initial_state=None, t_end=None, *, inputs=None,
+             backend=DEFAULT_BACKEND, params=None, speed=None, torque_slope=None, amplitude=None, omega=None, alpha=50.0, beta=50.0,
              rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, max_roll=math.pi / 4, dt_out=None,
              method="RK45", progress=True, model=None, liftoff_tolerance=None,
              integrator="auto", max_steps=DEFAULT_MAX_STEPS, min_step=DEFAULT_MIN_STEP,
              controller=None, gain=None, torque_limit=None, offset=None, radius=None,
              roll_rate=None) -> SimulationResult:
     """Simulate a scenario and return a :class:`SimulationResult` (book section 8.2).
+
+    ``simulate(model, initial_state, t_end, inputs=..., backend=...)`` with a
+    :class:`~scooter.system.DerivedModel` first simulates that model instead:
+    :func:`simulate_model` (the scooter's scenarios are a layer above it).
 
     Parameters
     ----------
@@ -260,6 +416,15 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
         Lane-change offset (m), turn radius (m) and the initial deck roll rate
         ``phi2dot(0)`` (rad/s).
     """
+    if isinstance(scenario, DerivedModel):
+        return simulate_model(scenario, initial_state, t_end, inputs=inputs, backend=backend,
+                              params=params, alpha=alpha, beta=beta, rtol=rtol, atol=atol,
+                              dt_out=dt_out, method=method, integrator=integrator,
+                              max_steps=max_steps, min_step=min_step, max_roll=max_roll,
+                              liftoff_tolerance=liftoff_tolerance, progress=progress)
+    if initial_state is not None or inputs is not None:
+        raise ValueError("initial_state and inputs are for simulate(model, initial_state, "
+                         "t_end); a scenario sets its own")
     wall0 = time.perf_counter()
     if isinstance(scenario, Scenario):
         sc = scenario.validated()
@@ -312,13 +477,13 @@ def simulate(scenario="constant-speed", *, backend=DEFAULT_BACKEND, params=None,
     say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda msg: None)
     # a backend's compiled integrator is Dormand-Prince 5(4), i.e. method RK45
     compiled = getattr(be, "integrate", None) if integrator == "auto" and method == "RK45" else None
-    run = compiled if compiled is not None else _integrate_scipy
+    run = compiled if compiled is not None else integrate_scipy
     say(f"[simulate {sc.name}] backend {be.name}, t_end = {sc.t_end:g} s, "
         f"integrator {'compiled' if compiled is not None else 'scipy ' + method}")
+    falls = FallCriteria.for_model(model, max_roll, tol)
     T, Y, fell_at, reason, n_steps, n_rhs = run(
-        be, sc, p, y0, t_grid, alpha=alpha, beta=beta, rtol=rtol, atol=atol, max_roll=max_roll,
-        liftoff_tolerance=tol, method=method, say=say, max_steps=int(max_steps),
-        min_step=float(min_step))
+        be, sc, p, y0, t_grid, alpha=alpha, beta=beta, rtol=rtol, atol=atol, falls=falls,
+        method=method, say=say, max_steps=int(max_steps), min_step=float(min_step))
     if fell_at is not None:
         say(f"[simulate {sc.name}] stopped at t = {fell_at:.3f} s: {reason}")
     integrate_s = time.perf_counter() - wall0
@@ -415,116 +580,13 @@ def nonphysical_state(T, q, r):
 
 
 def fall_reasons(max_roll, liftoff_tolerance):
-    """Texts of the three fall events, in the order of :func:`_integrate_scipy`'s event vector."""
-    tol = liftoff_tolerance
-    return [f"deck roll |phi2| reached {max_roll:.4g} rad",
-            f"the front wheel left the ground (normal force -lambda1 below -{tol:.3g} N)",
-            f"the rear wheel left the ground (normal force -lambda2 below -{tol:.3g} N)"]
+    """Texts of the scooter's three fall events (:meth:`FallCriteria.reasons`)."""
+    return FallCriteria.for_model(scooter_model(progress=False), max_roll,
+                                  liftoff_tolerance).reasons()
 
 
-def _integrate_scipy(be, sc, p, y0, t_grid, *, alpha, beta, rtol, atol, max_roll,
-                     liftoff_tolerance, method, say, max_steps=DEFAULT_MAX_STEPS,
-                     min_step=DEFAULT_MIN_STEP):
-    """Step a ``scipy.integrate`` solver to ``t_grid[-1]`` watching the fall events.
-
-    Returns ``(T, Y, fell_at, reason, n_steps, n_rhs)``: output times and states
-    (the grid up to the fall, plus the fall instant), the fall time (s) or None,
-    its reason, and the numbers of steps and right-hand-side evaluations. The run
-    also stops after ``max_steps`` accepted steps or at a step shorter than
-    ``min_step`` (s) (except the last, clipped at ``t_end``). This is the
-    contract a backend's own ``integrate`` method fulfils too.
-    """
-    wall0 = time.perf_counter()
-    n = be.n
-    tol = liftoff_tolerance
-    t_end = t_grid[-1]
-    stats = {"n_rhs": 0, "n_steps": 0}
-    last = {}
-
-    implicit = method not in EXPLICIT_METHODS
-
-    def fun(t, y):
-        stats["n_rhs"] += 1
-        qdd, lam = be.accelerations(t, y[:n], y[n:], p, sc.inputs_at(t, y[:n], y[n:]), alpha,
-                                    beta)
-        if not (np.all(np.isfinite(qdd)) and np.all(np.isfinite(lam))) and not implicit:
-            raise _Fall("the accelerations became non-finite")
-        last["t"], last["y"], last["lam"] = t, y, lam
-        return np.concatenate([y[n:], qdd])
-
-    def lam_at(t, y):
-        if last.get("t") == t and np.array_equal(last.get("y"), y):
-            return last["lam"]
-        return be.accelerations(t, y[:n], y[n:], p, sc.inputs_at(t, y[:n], y[n:]), alpha,
-                                beta)[1]
-
-    def events(t, y):
-        """Positive while upright and loaded: roll margin, front and rear normal forces."""
-        lam = lam_at(t, y)
-        return np.array([max_roll - abs(y[_PHI2]), -lam[0] + tol, -lam[1] + tol])
-
-    event_reasons = fall_reasons(max_roll, tol)
-    out_t, out_y = [0.0], [y0]
-    k_next = 1
-    fell_at, reason = None, None
-    solver = METHODS[method](fun, 0.0, y0, t_end, rtol=rtol, atol=atol)
-    g_prev = events(0.0, y0)
-    if np.any(g_prev <= 0):
-        fell_at, reason = 0.0, event_reasons[int(np.argmax(g_prev <= 0))] + " at the start"
-    report_every = t_end / 10
-    next_report = report_every
-    while fell_at is None and solver.status == "running":
-        t_old = solver.t
-        # An implicit method's Newton iterations may try wild states; it rejects them
-        # itself (and the step-size guard stops a run that cannot go on).
-        mode = "ignore" if implicit else "raise"
-        try:
-            with np.errstate(over=mode, invalid=mode, divide=mode):
-                msg = solver.step()
-        except (_Fall, np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
-            fell_at, reason = t_old, f"the integrator failed: {exc}"
-            break
-        if solver.status == "failed":
-            fell_at, reason = t_old, f"the integrator failed: {msg}"
-            break
-        stats["n_steps"] += 1
-        if solver.t < t_end and solver.step_size < min_step:
-            fell_at = solver.t
-            reason = guard_reason("step size", solver.t, stats["n_steps"], method, max_steps,
-                                  min_step)
-        elif stats["n_steps"] >= max_steps and solver.t < t_end:
-            fell_at = solver.t
-            reason = guard_reason("steps", solver.t, stats["n_steps"], method, max_steps,
-                                  min_step)
-        dense = solver.dense_output()
-        t_new = solver.t
-        g_new = events(t_new, solver.y)
-        t_stop = t_new
-        crossed = np.nonzero((g_prev > 0) & (g_new <= 0))[0]
-        if crossed.size:
-            times = []
-            for i in crossed:
-                gi = lambda tt, i=i: events(tt, dense(tt))[i]  # noqa: E731
-                try:
-                    times.append(brentq(gi, t_old, t_new, xtol=1e-10))
-                except ValueError:
-                    times.append(t_new)
-            j = int(np.argmin(times))
-            t_stop = times[j]
-            fell_at, reason = t_stop, event_reasons[crossed[j]]
-        while k_next < len(t_grid) and t_grid[k_next] <= t_stop + 1e-12:
-            out_t.append(t_grid[k_next])
-            out_y.append(dense(t_grid[k_next]))
-            k_next += 1
-        if fell_at is not None and out_t[-1] < t_stop:
-            out_t.append(t_stop)
-            out_y.append(dense(t_stop))
-        g_prev = g_new
-        if t_new >= next_report:
-            say(f"[simulate {sc.name}] t = {t_new:6.2f} s of {t_end:g} s "
-                f"({100 * t_new / t_end:3.0f} %), {time.perf_counter() - wall0:.1f} s wall")
-            next_report += report_every
-    return np.array(out_t), np.array(out_y), fell_at, reason, stats["n_steps"], stats["n_rhs"]
+#: The generic stepping loop, under its former name.
+_integrate_scipy = integrate_scipy
 
 
 def _post_process(be, sc, p, T, Y, alpha, beta):

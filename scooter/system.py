@@ -29,7 +29,48 @@ from .constraints import (HolonomicConstraint, NonholonomicConstraint, holonomic
 from .newton_euler import (RigidBody, applied_loads_hat, mass_matrix_hat, stacked_jacobians,
                            velocity_loads_hat)
 
-__all__ = ["MultibodySystem", "DerivedModel", "Prescribed"]
+__all__ = ["MultibodySystem", "DerivedModel", "Prescribed", "ModelData"]
+
+
+@dataclass(frozen=True)
+class ModelData:
+    """What a model hands down to the generic layers besides its equations (book section 10.1).
+
+    The code generator, the backends and :func:`scooter.simulate.simulate_model`
+    know a :class:`DerivedModel` and, through this record, nothing else of the
+    vehicle it describes.
+
+    Attributes
+    ----------
+    parameter_values : tuple of float
+        Default values of ``model.parameters`` (same order), for sample states.
+    reference : dict
+        ``{coordinate name: value}`` of an upright reference state (0 for the
+        others); also the starting guess of the position problem.
+    dependent : tuple of str
+        Coordinates solved from the holonomic constraints (as many as there are).
+    independent_speeds : tuple of str
+        Speeds given by the user; the others follow from ``D qd + E = 0``.
+    roll : str or None
+        The coordinate whose size counts as a fall (``|roll| >= max_roll``).
+    roll_label : str
+        What ``roll`` is called in a fall message (``"deck roll"``).
+    normal_forces : tuple of (str, float, str)
+        ``(constraint name, sign, label)``, at most two: the ground's normal
+        force on the wheel ``label`` is ``sign * lambda`` of that constraint; the
+        wheel leaves the ground when it falls below ``-liftoff_tolerance``.
+    weight : float
+        Total weight (N) at the default parameters (to scale the lift-off tolerance).
+    """
+
+    parameter_values: tuple = ()
+    reference: dict = field(default_factory=dict)
+    dependent: tuple = ()
+    independent_speeds: tuple = ()
+    roll: str | None = None
+    roll_label: str = "roll"
+    normal_forces: tuple = ()
+    weight: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -80,6 +121,7 @@ class DerivedModel:
     potential: sp.Expr
     points: dict = field(default_factory=dict)   # name -> 3-vector
     derivation_seconds: float = 0.0
+    data: ModelData | None = None   # what the model hands down (set by its model function)
 
     @property
     def n(self):

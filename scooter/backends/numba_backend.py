@@ -14,7 +14,7 @@ numpy calls, this one does in a single compiled module, in three layers:
    Baumgarte right-hand side, and a dense LU solve with partial pivoting.
 3. **A compiled integrator**: Dormand-Prince 5(4) with exactly the step-size
    control, initial step and dense output of ``scipy.integrate.RK45``, and the
-   fall events of :func:`scooter.simulate._integrate_scipy`, so that a whole run
+   fall events of :func:`scooter.integration.integrate_scipy`, so that a whole run
    stays in machine code. ``simulate(..., integrator="scipy")`` still steps
    ``scipy.integrate.RK45`` with this backend's right-hand side.
 
@@ -302,12 +302,14 @@ def outputs(q, p, positions, rotations, points, potential):
 def scenario_inputs(t, spec, u):
     """The input vector at ``t`` from ``spec = [K, i_tau, i_f, A, w]``.
 
-    ``u[i_tau] = K t`` (a torque ramp); when ``i_f >= 0`` the prescribed motion
+    ``u[i_tau] = K t`` (a torque ramp) when ``i_tau >= 0``; when ``i_f >= 0`` the prescribed motion
     ``A sin(w t)`` and its two derivatives go to ``u[i_f], u[i_f + 1], u[i_f + 2]``.
     """
     for i in range(u.size):
         u[i] = 0.0
-    u[int(spec[1])] = spec[0] * t
+    i_tau = int(spec[1])
+    if i_tau >= 0:
+        u[i_tau] = spec[0] * t
     i_f = int(spec[2])
     if i_f >= 0:
         amp = spec[3]
@@ -395,11 +397,18 @@ def rms_norm_scaled(x, scale):
     return math.sqrt(s / x.size)
 
 
-def fall_events(y, lam, max_roll, tol, i_roll, g):
-    """Positive while upright and loaded: roll margin and the two normal forces."""
-    g[0] = max_roll - abs(y[i_roll])
-    g[1] = -lam[0] + tol
-    g[2] = -lam[1] + tol
+def fall_events(y, lam, max_roll, tol, fall, g):
+    """Positive while upright and loaded: roll margin and the two normal forces.
+
+    ``fall = [i_roll, i_a, s_a, i_b, s_b]`` (:meth:`FallCriteria.kernel_array`):
+    ``g = [max_roll - |y[i_roll]|, s_a lam[i_a] + tol, s_b lam[i_b] + tol]``; an
+    index -1 switches its event off (``g = 1``).
+    """
+    i = int(fall[0])
+    g[0] = max_roll - abs(y[i]) if i >= 0 else 1.0
+    for k in range(2):
+        j = int(fall[1 + 2 * k])
+        g[1 + k] = fall[2 + 2 * k] * lam[j] + tol if j >= 0 else 1.0
 
 
 def dense_eval(t, t_old, h, y_old, Q, out):
@@ -413,7 +422,7 @@ def dense_eval(t, t_old, h, y_old, Q, out):
 
 
 def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta, rtol, atol,
-           max_roll, tol, i_roll, t_grid, out_t, out_y, g_prev, RK_A, RK_B, RK_C, RK_E, RK_P,
+           max_roll, tol, fall, t_grid, out_t, out_y, g_prev, RK_A, RK_B, RK_C, RK_E, RK_P,
            buf):
     """Dormand-Prince 5(4) with the control of ``scipy.integrate.RK45`` (entry point).
 
@@ -560,7 +569,7 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
                 for j in range(n_stages + 1):
                     acc += K[j, i] * RK_P[j, c]
                 Q[i, c] = acc
-        fall_events(y_new, lam_new, max_roll, tol, i_roll, g_new)
+        fall_events(y_new, lam_new, max_roll, tol, fall, g_new)
         t_stop_here = t_new
         event = -1
         for e in range(3):
@@ -576,7 +585,7 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
                     controlled_inputs(mid, y_tmp, spec, u)
                     accelerations_into(mid, y_tmp[:N], y_tmp[N:], p, u, alpha, beta, buf, row,
                                        qdd_tmp, lam_tmp)
-                    fall_events(y_tmp, lam_tmp, max_roll, tol, i_roll, g_new)
+                    fall_events(y_tmp, lam_tmp, max_roll, tol, fall, g_new)
                     if g_new[e] > 0.0:
                         lo = mid
                     else:
@@ -585,7 +594,7 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
                         ok = False
                 if ok:
                     root = 0.5 * (lo + hi)
-                fall_events(y_new, lam_new, max_roll, tol, i_roll, g_new)
+                fall_events(y_new, lam_new, max_roll, tol, fall, g_new)
                 if event < 0 or root < t_stop_here:
                     t_stop_here = root
                     event = e
@@ -1004,7 +1013,7 @@ class NumbaBackend(Backend):
         u = np.zeros(len(self.model.inputs))
         y = np.zeros(2 * n)
         k = len(self.model.body_names)
-        spec = np.array([0.0, 0.0, -1.0, 0.0, 0.0])
+        spec = np.array([0.0, -1.0, -1.0, 0.0, 0.0])
         RK = _rk45_tables()
         bufs = {}
 
@@ -1022,7 +1031,7 @@ class NumbaBackend(Backend):
                                            np.zeros((len(self._point_names), 3)), np.zeros(1)),
             "dopri5": lambda: mod.dopri5(
                 1, 0.0, 0.0, y.copy(), y.copy(), np.zeros(m), np.zeros(5), np.zeros(5, np.int64),
-                p, spec, 50.0, 50.0, 1e-3, 1e-6, 1.0, 1.0, 5, np.zeros(1), np.zeros(2),
+                p, spec, 50.0, 50.0, 1e-3, 1e-6, 1.0, 1.0, -np.ones(5), np.zeros(1), np.zeros(2),
                 np.zeros((2, 2 * n)), np.ones(3), *RK, buf()),
         }
         t_all = time.perf_counter()
@@ -1158,38 +1167,43 @@ class NumbaBackend(Backend):
 
     # -- the compiled integrator -------------------------------------------------------------
     @staticmethod
-    def integrate(be, sc, p, y0, t_grid, *, alpha, beta, rtol, atol, max_roll, liftoff_tolerance,
-                  method, say, max_steps=None, min_step=None):
-        """Dormand-Prince 5(4) in machine code; the contract of ``simulate._integrate_scipy``.
+    def integrate(be, sc, p, y0, t_grid, *, alpha, beta, rtol, atol, method, say,
+                  max_steps=None, min_step=None, falls=None, max_roll=None,
+                  liftoff_tolerance=None):
+        """Dormand-Prince 5(4) in machine code; the contract of
+        :func:`scooter.integration.integrate_scipy`.
 
-        Only ``method="RK45"`` is compiled; other methods, and a controller
-        without a compiled form, are handed to the scipy stepping loop. The run
+        Only ``method="RK45"`` is compiled; other methods, and inputs without a
+        compiled form (``sc.compiled_inputs(model)`` None), are handed to the
+        scipy stepping loop. ``falls`` (:class:`~scooter.integration.FallCriteria`)
+        defaults to the model's, with ``max_roll`` and ``liftoff_tolerance``. The run
         is done in ten chunks so that progress can be reported between them (the
         chunks do not change the steps). Each call has a scratch buffer of its
         own, so threads may share ``be``.
         """
-        from ..simulate import (DEFAULT_MAX_STEPS, DEFAULT_MIN_STEP, _integrate_scipy,
-                                fall_reasons, guard_reason)
+        from ..integration import (DEFAULT_MAX_STEPS, DEFAULT_MIN_STEP, FallCriteria,
+                                   guard_reason, integrate_scipy)
         max_steps = DEFAULT_MAX_STEPS if max_steps is None else max_steps
         min_step = DEFAULT_MIN_STEP if min_step is None else min_step
-        controller = getattr(sc, "controller", None)
-        if method != "RK45" or (controller is not None and controller.compiled() is None):
-            return _integrate_scipy(be, sc, p, y0, t_grid, alpha=alpha, beta=beta, rtol=rtol,
-                                    atol=atol, max_roll=max_roll,
-                                    liftoff_tolerance=liftoff_tolerance, method=method, say=say,
-                                    max_steps=max_steps, min_step=min_step)
+        if falls is None:
+            falls = FallCriteria.for_model(be.model, max_roll, liftoff_tolerance)
+        spec = be.scenario_spec(sc) if method == "RK45" else None
+        if spec is None:
+            return integrate_scipy(be, sc, p, y0, t_grid, alpha=alpha, beta=beta, rtol=rtol,
+                                   atol=atol, falls=falls, method=method, say=say,
+                                   max_steps=max_steps, min_step=min_step)
         wall0 = time.perf_counter()
         mod = be._mod
         n, m = be.n, be.m
         p = _f(p)
-        spec = be.scenario_spec(sc)
-        reasons = fall_reasons(max_roll, liftoff_tolerance)
+        reasons = falls.reasons()
         failures = {2: "Singular matrix", 3: "the accelerations became non-finite",
                     4: "Required step size is less than spacing between numbers."}
         t_grid = _f(t_grid)
         t_end = float(t_grid[-1])
-        tol = float(liftoff_tolerance)
-        i_roll = _roll_index(be)
+        tol = float(falls.liftoff_tolerance)
+        max_roll = float(falls.max_roll)
+        fall = falls.kernel_array()
         y = _f(y0).copy()
         f = np.zeros(2 * n)
         lam = np.zeros(m)
@@ -1202,7 +1216,7 @@ class NumbaBackend(Backend):
         g_prev = np.ones(3)
         RK = _rk45_tables()
         args = (y, f, lam, fstate, istate, p, spec, float(alpha), float(beta), float(rtol),
-                float(atol), float(max_roll), tol, i_roll, t_grid, out_t, out_y, g_prev, *RK,
+                float(atol), max_roll, tol, fall, t_grid, out_t, out_y, g_prev, *RK,
                 np.zeros(mod.buffer_size()))
 
         def finish(fell_at, reason):
@@ -1213,7 +1227,7 @@ class NumbaBackend(Backend):
         code = mod.dopri5(0, 0.0, t_end, *args)
         if code != 0:
             return finish(0.0, f"the integrator failed: {failures[code]}")
-        g_prev[:] = [max_roll - abs(y[i_roll]), -lam[0] + tol, -lam[1] + tol]
+        g_prev[:] = falls.events(y, lam)
         if np.any(g_prev <= 0):
             return finish(0.0, reasons[int(np.argmax(g_prev <= 0))] + " at the start")
         for chunk in range(1, 11):
@@ -1239,27 +1253,14 @@ class NumbaBackend(Backend):
         return finish(None, None)
 
     def scenario_spec(self, sc):
-        """``[K, i_tau, i_f, A, w]`` for the kernel ``scenario_inputs`` from a scenario.
+        """The kernel's input spec of ``sc`` (``sc.compiled_inputs(model)``), or None.
 
-        A scenario with a controller appends its compiled block (kernel
-        ``controlled_inputs``).
+        ``[K, i_tau, i_f, A, w]`` for the kernel ``scenario_inputs``, followed by a
+        controller's compiled block (kernel ``controlled_inputs``); None when the
+        inputs have no compiled form (the scipy loop runs them instead).
         """
-        names = [str(s) for s in self.model.inputs]
-        i_f = -1
-        if sc.rider_axis == "roll":
-            i_f = names.index("phi82_ref")
-        elif sc.rider_axis == "pitch":
-            i_f = names.index("theta82_ref")
-        spec = np.array([sc.torque_sign * sc.torque_slope, names.index("tau"), i_f,
-                         sc.amplitude, sc.omega], dtype=float)
-        controller = getattr(sc, "controller", None)
-        if controller is not None:   # book section 11.5: the controller's compiled block
-            spec = np.concatenate([spec, controller.compiled()])
-        return spec
-
-
-def _roll_index(be):
-    return [str(s) for s in be.model.q].index("phi2")
+        make = getattr(sc, "compiled_inputs", None)
+        return None if make is None else make(self.model)
 
 
 def _rk45_tables():
