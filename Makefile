@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv test book lab bench exercises grade clean-cache clean
+.PHONY: venv test book lab bench bench-peers exercises grade clean-cache clean
 
 $(STAMP): environment.txt pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -29,6 +29,12 @@ lab: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m scooter bench
+
+# Same-work race against PyDy (book chapter 10, last section): needs the optional extra
+# `pip install .[peers]` (PyDy, Cython and a C compiler); writes book/data/bench_peers.json.
+bench-peers: $(STAMP)
+	@$(PY) -c "import pydy, Cython" 2>/dev/null || $(PY) -m pip install -q "pydy==0.9.4" "cython==3.3.2"
+	$(PY) -m scooter.bench_peers --json book/data/bench_peers.json
 
 # Course exercises (exercises/README.md): `make exercises` regenerates the student release from
 # exercises/solutions; `make grade` grades exercises/ (TARGET=solutions or TARGET=DIR to grade

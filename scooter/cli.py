@@ -22,7 +22,9 @@ import importlib
 import math
 import sys
 
-from .atomic import atomic_path, check_output_path
+from .atomic import atomic_path
+from .errors import UsageError, check_outputs
+from .parameters import parse_set
 
 __all__ = ["main", "add_simulation_arguments", "simulation_kwargs", "parse_set"]
 
@@ -34,31 +36,6 @@ PLUGINS = {
     "stability": ("scooter.stability", "linearised eigenvalues versus speed"),
     "control": ("scooter.control", "steer-torque control: closed-loop eigenvalues vs speed"),
 }
-
-
-class UsageError(Exception):
-    """Bad input on the command line (exit status 2)."""
-
-
-def parse_set(items):
-    """``["k4=1e5", "lambda=0.3"]`` -> ``{"k4": 1e5, "lambda": 0.3}``, names checked."""
-    from .parameters import PARAMETER_NAMES
-    out = {}
-    for item in items or []:
-        if "=" not in item:
-            raise UsageError(f"--set expects NAME=VALUE, got {item!r}")
-        name, value = item.split("=", 1)
-        name = name.strip()
-        if name == "lambda_":
-            name = "lambda"
-        if name not in PARAMETER_NAMES:
-            raise UsageError(f"unknown parameter {name!r} in --set; known parameters: "
-                             f"{', '.join(PARAMETER_NAMES)}")
-        try:
-            out[name] = float(value)
-        except ValueError:
-            raise UsageError(f"--set {name}: {value!r} is not a number") from None
-    return out
 
 
 def add_simulation_arguments(parser, scenario=True):
@@ -179,20 +156,6 @@ def simulation_kwargs(args):
                 atol=args.atol if args.atol is not None else DEFAULT_ATOL,
                 liftoff_tolerance=args.liftoff_tolerance, progress=not args.quiet,
                 **_control_kwargs(args))
-
-
-def check_outputs(**options):
-    """Check output paths before any work: ``check_outputs(output=(path, suffixes), ...)``.
-
-    Each keyword is an option name (``plot`` for ``--plot``) with its path (None:
-    not given) and allowed extensions; the first bad one raises :class:`UsageError`.
-    """
-    for name, (path, suffixes) in options.items():
-        if path is not None:
-            try:
-                check_output_path(path, "--" + name.replace("_", "-"), suffixes)
-            except ValueError as exc:
-                raise UsageError(str(exc)) from None
 
 
 _SCOOTER_ONLY = ("torque_slope", "amplitude", "omega", "controller", "gain", "torque_limit",

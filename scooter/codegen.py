@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 
 import numpy as np
 import sympy as sp
@@ -38,7 +39,7 @@ __all__ = ["GENERATOR_VERSION", "PiecePrinter", "function_source", "sparsity", "
            "augmented_pattern", "pivot_order", "sparse_solve_source"]
 
 #: Bump when the generated text changes, so that cached modules are rebuilt.
-GENERATOR_VERSION = "3"
+GENERATOR_VERSION = "4"
 
 #: Threshold of the static pivots at run time: a pivot smaller than this fraction of
 #: the largest entry of its column (in the rows not yet eliminated) is refused and
@@ -87,12 +88,16 @@ def argument_names(arrays):
     return names
 
 
-def function_source(fname, targets, arrays, signature, doc=None, prefix="x"):
+def function_source(fname, targets, arrays, signature, doc=None, prefix="x", preload=False):
     """Source of ``def fname(*signature)`` that assigns each ``(target, expr)`` of ``targets``.
 
     Common subexpressions of all the expressions are computed once, in
     temporaries ``x0, x1, ...`` (``prefix``). ``arrays`` names the argument
-    symbols (see :func:`argument_names`).
+    symbols (see :func:`argument_names`). With ``preload=True`` every argument
+    entry used (``q[3]``) is read once into a local (``_q_3``) at the top, and
+    ``math.sin`` is called as ``_m_sin`` (imported by :func:`math_imports`):
+    fewer statements for numba to type and lower, the same arithmetic (the
+    cold start of book chapter 10, *The benchmark*).
     """
     names = argument_names(arrays)
     printer = PiecePrinter(names)
@@ -109,7 +114,29 @@ def function_source(fname, targets, arrays, signature, doc=None, prefix="x"):
         lines.append(f"    {target} = {printer.doprint(expr)}")
     if len(lines) == 1 + bool(doc):
         lines.append("    pass")
+    if preload:
+        lines = _preloaded(lines, 1 + bool(doc), list(arrays))
     return "\n".join(lines)
+
+
+_ENTRY = re.compile(r"\b([A-Za-z_]\w*)\[(\d+)\]")
+_MATH = re.compile(r"\bmath\.(\w+)\(")
+
+
+def _preloaded(lines, head, names):
+    """``lines`` with the argument entries read once and ``math.f(`` as ``_m_f(``."""
+    body = "\n".join(lines[head:])
+    used = sorted({(a, int(i)) for a, i in _ENTRY.findall(body) if a in names})
+    body = _ENTRY.sub(lambda m: f"_{m[1]}_{m[2]}" if m[1] in names else m[0], body)
+    body = _MATH.sub(r"_m_\1(", body)
+    loads = [f"    _{a}_{i} = {a}[{i}]" for a, i in used]
+    return lines[:head] + loads + body.split("\n")
+
+
+def math_imports(source):
+    """``from math import f as _m_f`` lines for the ``_m_f(`` calls in ``source``."""
+    used = sorted(set(re.findall(r"\b_m_(\w+)\(", source)))
+    return "".join(f"from math import {f} as _m_{f}\n" for f in used)
 
 
 def sparsity(matrix):
@@ -192,7 +219,7 @@ def _sample_matrices(model, dyn_source, seed=20240611):
     non-finite samples are left out.
     """
     namespace = {"math": math, "np": np}
-    exec(dyn_source, namespace)  # noqa: S102 (our own generated text)
+    exec(math_imports(dyn_source) + dyn_source, namespace)  # noqa: S102 (our own text)
     f = namespace["eval_dynamics"]
     n, nb6, nu = len(model.q), model.L.rows, len(model.inputs)
     mh = len(model.holonomic_names)
@@ -382,7 +409,7 @@ def pieces_source(model):
                "    E = [Ct; 0], Ddot_qd, Edot; the other entries are left untouched.\n    ")
     sig_dyn = ["t", "q", "qd", "p", "u", "L", "lqd", "Mhat", "Qhat", "Qhat_v", "C", "D", "E",
                "Ddot_qd", "Edot"]
-    dyn = function_source("eval_dynamics", targets, arrays, sig_dyn, doc_dyn)
+    dyn = function_source("eval_dynamics", targets, arrays, sig_dyn, doc_dyn, preload=True)
 
     out_targets = []
     out_targets += _entries("positions", model.positions)
@@ -399,7 +426,7 @@ def pieces_source(model):
                f"    {list(model.points)}, and the potential energy (potential[0]) at (q, p).\n    ")
     outs = function_source("eval_outputs", out_targets, {"q": q, "p": model.parameters},
                            ["q", "p", "positions", "rotations", "points", "potential"], doc_out,
-                           prefix="y")
+                           prefix="y", preload=True)
     rowptr, cols = sparsity(model.L)
     mi, mj = [], []
     for i in range(model.Mhat.rows):
@@ -424,6 +451,6 @@ def pieces_source(model):
     pattern = augmented_pattern(model)
     order, _fill = pivot_order(pattern, _sample_matrices(model, dyn))
     solve = sparse_solve_source(model, order, pattern)
-    source = consts + "\n\n\n" + dyn + "\n\n\n" + outs + "\n\n\n" + solve + "\n"
+    source = math_imports(dyn + outs) + "\n" + consts + "\n\n\n" + dyn + "\n\n\n" + outs + "\n\n\n" + solve + "\n"
     return source, hashlib.sha256(source.encode()).hexdigest()
 

@@ -748,7 +748,7 @@ def add_arguments(parser):
 
 def run(args) -> int:
     """``python -m scooter control``: closed-loop eigenvalues versus speed."""
-    from .cli import UsageError
+    from .errors import UsageError
     from .stability import MODEL_NAMES, parse_speeds
     if args.model not in MODEL_NAMES:
         raise UsageError(f"unknown model {args.model!r}; choose one of: {', '.join(MODEL_NAMES)}")

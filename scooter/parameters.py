@@ -24,7 +24,8 @@ import numbers
 
 import numpy as np
 
-__all__ = ["Parameters", "PARAMETER_NAMES", "DERIVED_NAMES", "PARAMETER_INFO", "TOTAL_MASS"]
+__all__ = ["Parameters", "PARAMETER_NAMES", "DERIVED_NAMES", "PARAMETER_INFO", "TOTAL_MASS",
+           "parse_set"]
 
 # name: (thesis value, unit, description, kind); kinds select the validation rule.
 _PRIMARY = {
@@ -194,3 +195,27 @@ class Parameters:
     def __repr__(self):
         changed = ", ".join(f"{k}={v!r}" for k, v in self._given.items())
         return f"Parameters({changed})"
+
+
+def parse_set(items):
+    """``["k4=1e5", "lambda=0.3"]`` -> ``{"k4": 1e5, "lambda": 0.3}``, names checked.
+
+    Bad items raise :class:`scooter.errors.UsageError` (the ``--set`` option).
+    """
+    from .errors import UsageError
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise UsageError(f"--set expects NAME=VALUE, got {item!r}")
+        name, value = item.split("=", 1)
+        name = name.strip()
+        if name == "lambda_":
+            name = "lambda"
+        if name not in PARAMETER_NAMES:
+            raise UsageError(f"unknown parameter {name!r} in --set; known parameters: "
+                             f"{', '.join(PARAMETER_NAMES)}")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise UsageError(f"--set {name}: {value!r} is not a number") from None
+    return out

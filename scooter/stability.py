@@ -1066,7 +1066,7 @@ def parse_speeds(text):
     >>> parse_speeds("1,2.5")
     array([1. , 2.5])
     """
-    from .cli import UsageError
+    from .errors import UsageError
     text = str(text).strip()
     try:
         if ":" in text:
@@ -1103,7 +1103,8 @@ def add_arguments(parser):
 
 def run(args) -> int:
     """Run the ``stability`` command: eigenvalues, critical speeds, ``.npz`` and plot."""
-    from .cli import UsageError, check_outputs, parse_set
+    from .errors import UsageError, check_outputs
+    from .parameters import parse_set
     check_outputs(output=(args.output, (".npz",)), plot=(args.plot, (".png", ".pdf", ".svg")))
     speeds = parse_speeds(args.speeds)
     if args.model == "scooter":

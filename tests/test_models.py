@@ -11,13 +11,12 @@ import sys
 import numpy as np
 import pytest
 
-from scooter import simulate
 from scooter.backends import get_backend
 from scooter.bicycle import BENCHMARK_REFERENCE, bicycle_initial_state, bicycle_model
 from scooter.catalog import running_state
 from scooter.disc import rolling_disc_model
 from scooter.integration import FallCriteria
-from scooter.simulate import ModelResult, simulate_model
+from scooter.simulate import ModelResult, simulate, simulate_model
 from scooter.stability import matrix_pencil
 
 

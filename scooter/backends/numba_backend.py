@@ -629,20 +629,21 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
 
 
 #: The kernels copied into the generated module, with how each is compiled:
-#: ``entry`` points are called from Python (and cached); ``inline`` helpers are
-#: inlined into their callers by numba; ``internal`` functions are compiled once
-#: and called. Every compiled function that calls the large generated
-#: ``eval_dynamics`` links and re-optimises it (a second or two each), so only
-#: ``evaluate`` and ``accelerations_into`` call it; inlining
-#: ``accelerations_into`` into its three call sites in ``dopri5`` would cost
-#: about 15 s of compilation more.
-KERNELS = ((buffer_size, "entry"), (workspace, "entry"), (assemble_mass_and_forces, "inline"),
-           (augmented_system, "inline"), (rhs_vector, "inline"), (lu_solve, "inline"),
-           (solve_augmented, "inline"), (accelerations_into, "internal"),
-           (evaluate, "entry"), (outputs, "entry"), (scenario_inputs, "inline"),
-           (controlled_inputs, "inline"), (inputs_at, "entry"), (state_derivative, "inline"),
-           (rms_norm_scaled, "inline"), (fall_events, "inline"),
-           (dense_eval, "inline"), (dopri5, "entry"))
+#: ``entry`` points are called from Python (and cached); ``helper`` and
+#: ``internal`` functions are compiled once, without a Python wrapper, and
+#: called. Helpers are small: LLVM inlines them into their callers when the
+#: final module is optimised. (numba's own ``inline="always"`` copies and
+#: re-types a helper's IR at every call site: that made ``dopri5`` take as long
+#: to compile as ``evaluate``, a third of the cold start; book chapter 10,
+#: *The benchmark*.) Every compiled function that calls the large generated
+#: ``eval_dynamics`` links it, so only ``evaluate`` and ``accelerations_into`` call it.
+KERNELS = ((buffer_size, "entry"), (workspace, "entry"), (assemble_mass_and_forces, "helper"),
+           (augmented_system, "helper"), (rhs_vector, "helper"), (lu_solve, "helper"),
+           (solve_augmented, "helper"), (accelerations_into, "internal"),
+           (evaluate, "entry"), (outputs, "entry"), (scenario_inputs, "helper"),
+           (controlled_inputs, "helper"), (inputs_at, "entry"), (state_derivative, "helper"),
+           (rms_norm_scaled, "helper"), (fall_events, "helper"),
+           (dense_eval, "helper"), (dopri5, "entry"))
 
 
 # ----------------------------------------------------------------------------------------
@@ -650,7 +651,7 @@ KERNELS = ((buffer_size, "entry"), (workspace, "entry"), (assemble_mass_and_forc
 # ----------------------------------------------------------------------------------------
 _DECORATORS = {
     "entry": '@njit(cache=True, error_model="numpy")',
-    "inline": '@njit(cache=True, error_model="numpy", inline="always")',
+    "helper": '@njit(cache=True, error_model="numpy", no_cpython_wrapper=True)',
     "internal": '@njit(cache=True, error_model="numpy", no_cpython_wrapper=True)',
     "generated": '@njit(cache=True, error_model="numpy", no_cpython_wrapper=True)',
 }
