@@ -1,4 +1,4 @@
-"""Issue 12.2: threads sharing one backend, an explorer or a Dask worker give the sequential numbers.
+"""Issue 12.2: threads sharing a backend, an explorer or a Dask worker match sequential runs.
 
 Before, the numba backend kept one scratch buffer per instance: three threads
 simulating at once read each other's multipliers (off by hundreds of N) and
@@ -32,10 +32,15 @@ def _in_threads(fn, args):
             errors.append(exc)
 
     threads = [threading.Thread(target=work, args=(k,)) for k in range(len(args))]
-    for th in threads:
-        th.start()
-    for th in threads:
-        th.join()
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)        # switch threads as often as possible: races show up
+    try:
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+    finally:
+        sys.setswitchinterval(interval)
     assert not errors, errors
     return out
 
@@ -68,14 +73,16 @@ def test_threads_share_one_instance_and_its_hooks(model, numba_backend):  # noqa
     rng = np.random.default_rng(12)
     states = [rng.normal(scale=0.3, size=(200, 2 * be.n)) for _ in range(3)]
 
+    u = np.zeros(len(be.model.inputs))
+
     def work(ys):
         out = []
         for y in ys:
-            qdd, lam = be.accelerations(0.1, y[:be.n], y[be.n:], p, np.zeros(7))
-            out.append(np.concatenate([qdd, lam, be.rhs(0.1, y, p, np.zeros(7)),
+            qdd, lam = be.accelerations(0.1, y[:be.n], y[be.n:], p, u)
+            out.append(np.concatenate([qdd, lam, be.rhs(0.1, y, p, u),
                                        be.body_positions(y[:be.n], p).ravel(),
                                        be.constraint_terms(0.1, y[:be.n], y[be.n:], p,
-                                                           np.zeros(7))[1].ravel()]))
+                                                           u)[1].ravel()]))
         return np.array(out)
     sequential = [work(ys) for ys in states]
     threaded = _in_threads(work, [(ys,) for ys in states])
