@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 
 import numpy as np
 import sympy as sp
@@ -38,7 +39,7 @@ __all__ = ["GENERATOR_VERSION", "PiecePrinter", "function_source", "sparsity", "
            "augmented_pattern", "pivot_order", "sparse_solve_source"]
 
 #: Bump when the generated text changes, so that cached modules are rebuilt.
-GENERATOR_VERSION = "3"
+GENERATOR_VERSION = "4"
 
 #: Threshold of the static pivots at run time: a pivot smaller than this fraction of
 #: the largest entry of its column (in the rows not yet eliminated) is refused and
@@ -87,12 +88,16 @@ def argument_names(arrays):
     return names
 
 
-def function_source(fname, targets, arrays, signature, doc=None, prefix="x"):
+def function_source(fname, targets, arrays, signature, doc=None, prefix="x", preload=False):
     """Source of ``def fname(*signature)`` that assigns each ``(target, expr)`` of ``targets``.
 
     Common subexpressions of all the expressions are computed once, in
     temporaries ``x0, x1, ...`` (``prefix``). ``arrays`` names the argument
-    symbols (see :func:`argument_names`).
+    symbols (see :func:`argument_names`). With ``preload=True`` every argument
+    entry used (``q[3]``) is read once into a local (``_q_3``) at the top, and
+    ``math.sin`` is called as ``_m_sin`` (imported by :func:`math_imports`):
+    fewer statements for numba to type and lower, the same arithmetic (the
+    cold start of book chapter 10, *The benchmark*).
     """
     names = argument_names(arrays)
     printer = PiecePrinter(names)
@@ -109,7 +114,29 @@ def function_source(fname, targets, arrays, signature, doc=None, prefix="x"):
         lines.append(f"    {target} = {printer.doprint(expr)}")
     if len(lines) == 1 + bool(doc):
         lines.append("    pass")
+    if preload:
+        lines = _preloaded(lines, 1 + bool(doc), list(arrays))
     return "\n".join(lines)
+
+
+_ENTRY = re.compile(r"\b([A-Za-z_]\w*)\[(\d+)\]")
+_MATH = re.compile(r"\bmath\.(\w+)\(")
+
+
+def _preloaded(lines, head, names):
+    """``lines`` with the argument entries read once and ``math.f(`` as ``_m_f(``."""
+    body = "\n".join(lines[head:])
+    used = sorted({(a, int(i)) for a, i in _ENTRY.findall(body) if a in names})
+    body = _ENTRY.sub(lambda m: f"_{m[1]}_{m[2]}" if m[1] in names else m[0], body)
+    body = _MATH.sub(r"_m_\1(", body)
+    loads = [f"    _{a}_{i} = {a}[{i}]" for a, i in used]
+    return lines[:head] + loads + body.split("\n")
+
+
+def math_imports(source):
+    """``from math import f as _m_f`` lines for the ``_m_f(`` calls in ``source``."""
+    used = sorted(set(re.findall(r"\b_m_(\w+)\(", source)))
+    return "".join(f"from math import {f} as _m_{f}\n" for f in used)
 
 
 def sparsity(matrix):
@@ -164,35 +191,41 @@ def augmented_pattern(model):
     return P
 
 
-def _reference_state(model, params):
-    """An upright reference ``q``: the thesis' starting guess where the names match, else 0."""
-    from .initial import SCOOTER_DEPENDENT_COORDINATES, SCOOTER_POSITION_GUESS
+def _reference_state(model):
+    """An upright reference ``q``: the model's :class:`~scooter.system.ModelData` reference, else 0."""
     names = [str(s) for s in model.q]
     q = np.zeros(len(names))
-    for name, value in zip(SCOOTER_DEPENDENT_COORDINATES, SCOOTER_POSITION_GUESS(params)):
+    data = getattr(model, "data", None)
+    for name, value in (data.reference.items() if data is not None else ()):
         if name in names:
             q[names.index(name)] = value
     return q
+
+
+def _sample_parameters(model):
+    """The model's default parameter values, or ones when it hands down none."""
+    data = getattr(model, "data", None)
+    if data is not None and len(data.parameter_values) == len(model.parameters):
+        return np.array(data.parameter_values, dtype=float)
+    return np.ones(len(model.parameters))
 
 
 def _sample_matrices(model, dyn_source, seed=20240611):
     """Numerical augmented matrices at the reference state and pseudo-random states around it.
 
     ``dyn_source`` (the text of ``eval_dynamics``) is run as plain Python with the
-    default parameters. The reference state keeps the entries that vanish when
+    model's default parameters. The reference state keeps the entries that vanish when
     upright at zero, so that no pivot is chosen among them. Singular or
     non-finite samples are left out.
     """
-    from .parameters import Parameters
     namespace = {"math": math, "np": np}
-    exec(dyn_source, namespace)  # noqa: S102 (our own generated text)
+    exec(math_imports(dyn_source) + dyn_source, namespace)  # noqa: S102 (our own text)
     f = namespace["eval_dynamics"]
     n, nb6, nu = len(model.q), model.L.rows, len(model.inputs)
     mh = len(model.holonomic_names)
     m = mh + len(model.nonholonomic_names)
-    params = Parameters()
-    p = params.vector([str(s) for s in model.parameters])
-    q_ref = _reference_state(model, params)
+    p = _sample_parameters(model)
+    q_ref = _reference_state(model)
     rng = np.random.default_rng(seed)
     out = []
     for scale in (0.0, 0.01, 0.1, 0.1, 0.3, 0.3, 1.0):
@@ -376,7 +409,7 @@ def pieces_source(model):
                "    E = [Ct; 0], Ddot_qd, Edot; the other entries are left untouched.\n    ")
     sig_dyn = ["t", "q", "qd", "p", "u", "L", "lqd", "Mhat", "Qhat", "Qhat_v", "C", "D", "E",
                "Ddot_qd", "Edot"]
-    dyn = function_source("eval_dynamics", targets, arrays, sig_dyn, doc_dyn)
+    dyn = function_source("eval_dynamics", targets, arrays, sig_dyn, doc_dyn, preload=True)
 
     out_targets = []
     out_targets += _entries("positions", model.positions)
@@ -393,7 +426,7 @@ def pieces_source(model):
                f"    {list(model.points)}, and the potential energy (potential[0]) at (q, p).\n    ")
     outs = function_source("eval_outputs", out_targets, {"q": q, "p": model.parameters},
                            ["q", "p", "positions", "rotations", "points", "potential"], doc_out,
-                           prefix="y")
+                           prefix="y", preload=True)
     rowptr, cols = sparsity(model.L)
     mi, mj = [], []
     for i in range(model.Mhat.rows):
@@ -418,6 +451,6 @@ def pieces_source(model):
     pattern = augmented_pattern(model)
     order, _fill = pivot_order(pattern, _sample_matrices(model, dyn))
     solve = sparse_solve_source(model, order, pattern)
-    source = consts + "\n\n\n" + dyn + "\n\n\n" + outs + "\n\n\n" + solve + "\n"
+    source = math_imports(dyn + outs) + "\n" + consts + "\n\n\n" + dyn + "\n\n\n" + outs + "\n\n\n" + solve + "\n"
     return source, hashlib.sha256(source.encode()).hexdigest()
 
