@@ -6,7 +6,7 @@ the fall checks, the scenarios) is data a model hands down
 (:class:`scooter.system.ModelData`), so the layers under the models never name
 a vehicle (``tests/test_layers.py`` checks both)::
 
-    4 faces         plotting  animation  widgets  bench  bench_peers  cli
+    4 faces         plotting  animation  widgets  bench  bench_peers  book  cli
                         |
     3 simulation    simulate  stability  sweeps  control
       and analysis      |
@@ -37,7 +37,7 @@ LAYERS = {
                      "catalog"), 1),
     **dict.fromkeys(("backends", "codegen", "integration"), 2),
     **dict.fromkeys(("simulate", "stability", "sweeps", "control"), 3),
-    **dict.fromkeys(("plotting", "animation", "widgets", "bench", "bench_peers", "cli",
+    **dict.fromkeys(("plotting", "animation", "widgets", "bench", "bench_peers", "book", "cli",
                      "__main__", "__init__"), 4),
 }
 
