@@ -157,8 +157,8 @@ def test_statements_cover_the_chapters():
         assert match, f"{path.name}: the title line names its chapter"
         chapters.add(int(match.group(1)))
         assert (GRADERS / f"test_{path.name}").is_file(), f"no grader for {path.name}"
-    assert len(list(SOLUTIONS.glob("ex[0-9][0-9]_*.py"))) >= 12
-    assert chapters >= {2, 3, 4, 5, 6, 7, 8, 9}
+    assert len(list(SOLUTIONS.glob("ex[0-9][0-9]_*.py"))) >= 14
+    assert chapters >= {2, 3, 4, 5, 6, 7, 8, 9, 11}
 
 
 def test_handout_has_no_solutions_and_no_hidden_tests(tmp_path):
@@ -168,7 +168,7 @@ def test_handout_has_no_solutions_and_no_hidden_tests(tmp_path):
     assert (out / "grade.py").is_file()
     modules = sorted(out.glob("ex[0-9][0-9]_*.py"))
     notebooks = sorted((out / "notebooks").glob("ex[0-9][0-9]_*.ipynb"))
-    assert len(modules) == len(notebooks) >= 12
+    assert len(modules) == len(notebooks) >= 14
     assert all("raise NotImplementedError(" in p.read_text() for p in [*modules, *notebooks])
     assert not list(out.rglob("*_hidden.py"))
     # only the README (which documents the markers) mentions a solution region
@@ -233,7 +233,7 @@ def test_results_json_is_gradescope_format(solution_run):
     _, results, _ = solution_run
     assert {"score", "tests", "execution_time"} <= results.keys()
     exercises = {t["tags"][0] for t in results["tests"]}
-    assert len(exercises) >= 12
+    assert len(exercises) >= 14
     for t in results["tests"]:
         assert {"name", "score", "max_score", "output"} <= t.keys()
         assert t["max_score"] > 0 and 0 <= t["score"] <= t["max_score"]
@@ -285,6 +285,19 @@ WRONG = {
         "M[6:9, 6:9] = I2\n    M[9:12, 9:12] = I1",
         # a valid block diagonal Mhat in another order, but L kept in the statement's order
         {"test_L_by_finite_differences", "test_reduced_matches_textbook", "test_kinetic_energy"}),
+    "roll-rate torque on the roll equation instead of the steer equation": (
+        "ex13_roll_rate_bicycle.py",
+        "b = np.concatenate([np.zeros(2), Minv @ np.array([0.0, 1.0])])",
+        "b = np.concatenate([np.zeros(2), Minv @ np.array([1.0, 0.0])])",
+        {"test_closed_loop_matrix_structure", "test_eigenvalues_solve_closed_loop_eigenproblem",
+         "test_stabilises_agrees_with_the_eigenvalues", "test_minimum_gain_at_3_m_s",
+         "test_minimum_gain_is_a_threshold"}),
+    "closed loop A + B K instead of A - B K": (
+        "ex14_scooter_lqr.py",
+        "return np.linalg.eigvals(A - B @ K).astype(complex)",
+        "return np.linalg.eigvals(A + B @ K).astype(complex)",
+        # the rider's gain is still the right LQR: only the closed loop and its verdict are wrong
+        {"test_closed_loop_eigenvalues", "test_stabilises"}),
 }
 
 
