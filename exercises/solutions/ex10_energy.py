@@ -9,8 +9,10 @@ centre-of-gravity velocities :math:`v_i` (global) and local angular velocities
 
 .. math::
 
-   T = \sum_i \tfrac12 m_i |v_i|^2 + \tfrac12 \omega_i^T I_i \omega_i, \qquad
-   V = \sum_i m_i g z_i + \sum_j \tfrac12 k_j s_j^2, \qquad E = T + V .
+   \begin{aligned}
+   T &= \sum_i \tfrac12 m_i |v_i|^2 + \tfrac12 \omega_i^T I_i \omega_i, \\
+   V &= \sum_i m_i g z_i + \sum_j \tfrac12 k_j s_j^2, \qquad E = T + V .
+   \end{aligned}
 
 (For the scooter the springs are the front suspension, :math:`\tfrac12 k_4 s_{43}^2`, and the
 rear one, :math:`\tfrac12 k_6 \theta_{62}^2`.)
