@@ -38,6 +38,16 @@ PLUGINS = {
 }
 
 
+def _checked_backend(name):
+    """The backend ``name`` (the default when None), refused unless it is registered."""
+    from .backends import DEFAULT_BACKEND, available_backends
+    backend = name or DEFAULT_BACKEND
+    if backend not in available_backends():
+        raise UsageError(f"unknown backend {backend!r}; available backends: "
+                         f"{', '.join(available_backends())}")
+    return backend
+
+
 def add_simulation_arguments(parser, scenario=True):
     """The options shared by ``simulate`` and ``animate``."""
     from .scenarios import scenario_names
@@ -113,7 +123,6 @@ def _default(name):
 
 def simulation_kwargs(args):
     """Keyword arguments of :func:`scooter.simulate.simulate` from parsed options."""
-    from .backends import DEFAULT_BACKEND, available_backends
     from .parameters import Parameters
     from .scenarios import scenario_names
     from .simulate import (DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_MIN_STEP, DEFAULT_RTOL,
@@ -121,10 +130,7 @@ def simulation_kwargs(args):
     if getattr(args, "scenario", None) is not None and args.scenario not in scenario_names():
         raise UsageError(f"unknown scenario {args.scenario!r}; choose one of: "
                          f"{', '.join(scenario_names())}")
-    backend = args.backend or DEFAULT_BACKEND
-    if backend not in available_backends():
-        raise UsageError(f"unknown backend {backend!r}; available backends: "
-                         f"{', '.join(available_backends())}")
+    backend = _checked_backend(args.backend)
     for name in ("t_end", "speed", "torque_slope", "amplitude", "omega", "alpha", "beta", "rtol",
                  "atol"):
         value = getattr(args, name)
@@ -164,7 +170,7 @@ _SCOOTER_ONLY = ("torque_slope", "amplitude", "omega", "controller", "gain", "to
 
 def _cmd_simulate_model(args):
     """``simulate --model NAME``: any model of :mod:`scooter.catalog` from a running state."""
-    from .backends import DEFAULT_BACKEND, available_backends, get_backend
+    from .backends import get_backend
     from .catalog import MODEL_NAMES, get_model, running_state
     from .simulate import DEFAULT_ATOL, DEFAULT_RTOL, METHODS, simulate_model
     if args.model not in MODEL_NAMES:
@@ -176,10 +182,7 @@ def _cmd_simulate_model(args):
         if getattr(args, name, None) not in (None, []):
             raise UsageError(f"--{name.replace('_', '-')} applies to the scooter's scenarios "
                              f"only, not to --model {args.model}")
-    backend = args.backend or DEFAULT_BACKEND
-    if backend not in available_backends():
-        raise UsageError(f"unknown backend {backend!r}; available backends: "
-                         f"{', '.join(available_backends())}")
+    backend = _checked_backend(args.backend)
     for name in ("t_end", "speed", "roll", "roll_rate", "alpha", "beta", "rtol", "atol"):
         value = getattr(args, name)
         if value is not None and not math.isfinite(value):

@@ -63,7 +63,6 @@ __all__ = ["ComplexFunctions", "SteadyRunning", "Linearisation", "StabilityResul
 
 H_STEP = 1e-30           # complex step
 _FUNCTIONS: dict = {}    # model key -> ComplexFunctions
-_MODELS: dict = {}       # model name -> DerivedModel
 
 
 # -- complex-capable numeric functions --------------------------------------------------
@@ -202,17 +201,12 @@ STEADY_RUNNING = {"scooter": _scooter_running, "benchmark-bicycle": _bicycle_run
 
 
 def get_model(name, progress=False):
-    """The derived model ``name`` (one of :data:`MODEL_NAMES`), cached per process."""
+    """The derived model ``name`` (one of :data:`MODEL_NAMES`), cached per process by
+    :func:`scooter.catalog.get_model`."""
     if name not in STEADY_RUNNING:
         raise ValueError(f"unknown model {name!r}; choose one of: {', '.join(MODEL_NAMES)}")
-    if name not in _MODELS:
-        if name == "scooter":
-            from .model import scooter_model
-            _MODELS[name] = scooter_model(progress=progress)
-        else:
-            from .bicycle import bicycle_model
-            _MODELS[name] = bicycle_model(progress=progress)
-    return _MODELS[name]
+    from .catalog import get_model as catalog_model
+    return catalog_model(name, progress=progress)
 
 
 def _parameters(name, params):
