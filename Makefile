@@ -39,7 +39,7 @@ bench: $(STAMP)
 # `pip install .[peers]` (PyDy, Cython and a C compiler); writes book/data/bench_peers.json.
 bench-peers: $(STAMP)
 	@$(PY) -c "import pydy, Cython" 2>/dev/null || $(PY) -m pip install -q "pydy==0.9.4" "cython==3.3.2"
-	$(PY) -m scooter.bench_peers --json book/data/bench_peers.json
+	$(PY) -m scooter.faces.bench_peers --json book/data/bench_peers.json
 
 # Course exercises (exercises/README.md): `make exercises` regenerates the student release (modules
 # and notebooks) from exercises/solutions; `make grade` grades exercises/ (TARGET=solutions or

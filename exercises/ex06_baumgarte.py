@@ -29,7 +29,7 @@ Tasks
 1. ``baumgarte_rhs(Ddot_qd, Edot, Cdot, Bqd, C, alpha, beta)``: :math:`\gamma`, shape
    :math:`(m,)` with :math:`m = m_h + m_n`. ``Ddot_qd`` and ``Edot`` have shape (m,), ``Cdot`` and
    ``C`` shape (m_h,), ``Bqd`` shape (m_n,); ``alpha`` and ``beta`` in 1/s. The arguments come in
-   the order of the package's ``scooter.constraints.baumgarte_rhs``: the velocity terms
+   the order of the package's ``scooter.toolkit.constraints.baumgarte_rhs``: the velocity terms
    (``Cdot``, ``Bqd``) before the position term ``C``.
 2. ``solve_augmented(M, D, Q, gamma)``: solve the augmented system; return ``(qdd, lam)`` with
    shapes (n,) and (m,). ``M`` is (n, n), ``D`` is (m, n).

@@ -1,25 +1,31 @@
 """scooter: multibody dynamics of the electric kick scooter, the package behind the book.
 
-Layers (book chapter 10). A module imports only modules of its own layer or
-below; a model-specific piece (the dependent coordinates, the starting guess,
-the fall checks, the scenarios) is data a model hands down
-(:class:`scooter.system.ModelData`), so the layers under the models never name
-a vehicle (``tests/test_layers.py`` checks both)::
+Layers (book chapter 10), one sub-package each. A module imports only modules
+of its own layer or below; a model-specific piece (the dependent coordinates,
+the starting guess, the fall checks, the scenarios) is data a model hands
+down (:class:`scooter.toolkit.system.ModelData`), so the layers under the
+models never name a vehicle. ``tests/test_layers.py`` checks both, and that
+this drawing lists exactly the modules there are; ``python -m scooter layers``
+prints which module imports which, read from the code::
 
-    4 faces         plotting  animation  widgets  bench  bench_peers  book  cli
-                        |
-    3 simulation    simulate  stability  sweeps  control
-      and analysis      |
-    2 backends and  backends (base, lambdify, numba)  codegen  integration
-      code generation   |
-    1 models        model  parameters  bicycle  disc  initial  scenarios
-                        |      catalog
-    0 toolkit       kinematics  newton_euler  constraints  wheels  system
-                    cache  atomic  errors
+    4 faces/     plotting  animation  widgets  bench  bench_peers  book  cli
+                 stability_cli  stability_plots  layers
+                     |
+    3 analysis/  simulate  sweeps  control
+                 stability/  complex_step  steady_running  reduced  linearisation
+                 modes  benchmark  tracking  pencil  nonlinear
+                     |
+    2 backends/  base  lambdify_backend  numba_backend  codegen  integration
+                     |
+    1 models/    parameters  model  bicycle  disc  initial  scenarios  catalog
+                     |
+    0 toolkit/   kinematics  newton_euler  constraints  wheels  system  cache
+                 atomic  errors
 
-The arrows point down: ``simulate`` uses ``backends`` and ``model``; the
-numba backend uses ``codegen``, ``integration`` and ``cache``, and knows only
-a ``DerivedModel``.
+The arrows point down: ``analysis.simulate`` uses ``backends`` and
+``models.model``; the numba backend uses ``codegen``, ``integration`` and
+``toolkit.cache``, and knows only a ``DerivedModel``. This file and
+``__main__`` (``python -m scooter``) are faces.
 
 Quick start::
 
@@ -29,24 +35,16 @@ Quick start::
 """
 __version__ = "0.1.0"
 
-#: The layer of every module (see above); ``tests/test_layers.py`` reads it.
-LAYERS = {
-    **dict.fromkeys(("kinematics", "newton_euler", "constraints", "wheels", "system", "cache",
-                     "atomic", "errors"), 0),
-    **dict.fromkeys(("parameters", "model", "bicycle", "disc", "initial", "scenarios",
-                     "catalog"), 1),
-    **dict.fromkeys(("backends", "codegen", "integration"), 2),
-    **dict.fromkeys(("simulate", "stability", "sweeps", "control"), 3),
-    **dict.fromkeys(("plotting", "animation", "widgets", "bench", "bench_peers", "book", "cli",
-                     "__main__", "__init__"), 4),
-}
+#: The layer of each sub-package, bottom up (see above); a module's layer is its
+#: sub-package's. ``tests/test_layers.py`` and ``python -m scooter layers`` read it.
+LAYERS = {"toolkit": 0, "models": 1, "backends": 2, "analysis": 3, "faces": 4}
 
-from .parameters import Parameters  # noqa: E402
+from .models.parameters import Parameters  # noqa: E402
 
 
 def simulate(*args, **kwargs):
-    """Shortcut for :func:`scooter.simulate.simulate` (imported lazily)."""
-    from .simulate import simulate as _simulate
+    """Shortcut for :func:`scooter.analysis.simulate.simulate` (imported lazily)."""
+    from .analysis.simulate import simulate as _simulate
     return _simulate(*args, **kwargs)
 
 

@@ -1,6 +1,6 @@
-"""``python -m scooter``: see :mod:`scooter.cli`."""
+"""``python -m scooter``: see :mod:`scooter.faces.cli`."""
 import sys
 
-from .cli import main
+from .faces.cli import main
 
 sys.exit(main())

@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 from scooter.backends import get_backend
-from scooter.initial import scooter_initial_state
-from scooter.model import scooter_model
-from scooter.parameters import Parameters
+from scooter.models.initial import scooter_initial_state
+from scooter.models.model import scooter_model
+from scooter.models.parameters import Parameters
 
 
 @pytest.fixture(scope="session")

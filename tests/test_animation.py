@@ -4,13 +4,13 @@ import re
 import numpy as np
 import pytest
 
-from scooter import animation
-from scooter.cli import main
+from scooter.faces import animation
+from scooter.faces.cli import main
 
 
 @pytest.fixture(scope="module")
 def result():
-    from scooter.simulate import simulate
+    from scooter.analysis.simulate import simulate
     return simulate("motor", t_end=0.5, progress=False)
 
 
@@ -78,14 +78,14 @@ def test_gif_has_the_frame_count(result, tmp_path):
 
 
 def test_cli_animate(result, tmp_path, monkeypatch, capsys):
-    import scooter.simulate
+    import scooter.analysis.simulate
     seen = {}
 
     def fake(**kwargs):
         seen.update(kwargs)
         return result
 
-    monkeypatch.setattr(scooter.simulate, "simulate", fake)
+    monkeypatch.setattr(scooter.analysis.simulate, "simulate", fake)
     out = tmp_path / "motor.gif"
     code = main(["animate", "motor", "--t-end", "0.5", "--torque-slope", "3", "--quiet",
                  "--output", str(out), "--fps", "6"])

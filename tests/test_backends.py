@@ -5,7 +5,7 @@ import pytest
 from scooter import backends
 from scooter.backends import available_backends, get_backend, register_backend
 from scooter.backends.lambdify_backend import LambdifyBackend
-from scooter.simulate import simulate
+from scooter.analysis.simulate import simulate
 
 
 def test_lambdify_is_registered():

@@ -7,8 +7,8 @@ import json
 
 import pytest
 
-from scooter import bench
-from scooter.cli import main
+from scooter.faces import bench
+from scooter.faces.cli import main
 
 
 def test_quick_benchmark_writes_the_documented_json(tmp_path, capsys):

@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from scooter.bicycle import (BENCHMARK_REFERENCE, BICYCLE_COORDINATES, bicycle_model,
+from scooter.models.bicycle import (BENCHMARK_REFERENCE, BICYCLE_COORDINATES, bicycle_model,
                              bicycle_parameters, build_bicycle)
-from scooter.kinematics import Frame
-from scooter.newton_euler import RigidBody, inertia_tensor
-from scooter.stability import benchmark_coefficients, eigenvalues_vs_speed, linearise
-from scooter.wheels import KnifeEdgeWheel, ToroidalWheel
+from scooter.toolkit.kinematics import Frame
+from scooter.toolkit.newton_euler import RigidBody, inertia_tensor
+from scooter.analysis.stability import benchmark_coefficients, eigenvalues_vs_speed, linearise
+from scooter.toolkit.wheels import KnifeEdgeWheel, ToroidalWheel
 
 REF = BENCHMARK_REFERENCE
 

@@ -5,10 +5,10 @@ import time
 import pytest
 import sympy as sp
 
-from scooter import cache
-from scooter.kinematics import Frame
-from scooter.newton_euler import RigidBody, inertia_tensor
-from scooter.system import MultibodySystem
+from scooter.toolkit import cache
+from scooter.toolkit.kinematics import Frame
+from scooter.toolkit.newton_euler import RigidBody, inertia_tensor
+from scooter.toolkit.system import MultibodySystem
 
 
 @pytest.fixture
@@ -59,7 +59,7 @@ def test_atomic_write_leaves_no_temporary_files(tmp_cache):
 
 
 def test_scooter_derivation_cached(tmp_cache):
-    from scooter.model import scooter_model
+    from scooter.models.model import scooter_model
     t0 = time.perf_counter()
     cold = scooter_model(progress=False)
     t_cold = time.perf_counter() - t0
@@ -71,7 +71,7 @@ def test_scooter_derivation_cached(tmp_cache):
 
 
 def test_scooter_index_finds_the_model_without_building_it(tmp_cache, monkeypatch):
-    from scooter import model as model_module
+    from scooter.models import model as model_module
     cold = model_module.scooter_model(progress=False)
     assert len(list(tmp_cache.glob("scooter-index-*.pkl"))) == 1
 

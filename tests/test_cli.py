@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from scooter.cli import main
+from scooter.faces.cli import main
 
 
 @pytest.mark.parametrize("argv, words", [

@@ -6,14 +6,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scooter import control as ctl
-from scooter.bicycle import BENCHMARK_REFERENCE, bicycle_model, bicycle_parameter_vector
+from scooter.analysis import control as ctl
+from scooter.models.bicycle import BENCHMARK_REFERENCE, bicycle_model, bicycle_parameter_vector
 from scooter.backends import get_backend
-from scooter.cli import main
-from scooter.model import COORDINATES, INPUTS
-from scooter.parameters import Parameters
-from scooter.scenarios import get_scenario
-from scooter.simulate import simulate
+from scooter.faces.cli import main
+from scooter.models.model import COORDINATES, INPUTS
+from scooter.models.parameters import Parameters
+from scooter.models.scenarios import get_scenario
+from scooter.analysis.simulate import simulate
 
 from scooter_fixtures import lambdify_backend, model, thesis_state  # noqa: F401
 

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scooter import control as ctl
-from scooter.model import INPUTS
-from scooter.scenarios import get_scenario
-from scooter.simulate import simulate
+from scooter.analysis import control as ctl
+from scooter.models.model import INPUTS
+from scooter.models.scenarios import get_scenario
+from scooter.analysis.simulate import simulate
 
 from scooter_fixtures import model  # noqa: F401
 

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from scooter import cache
+from scooter.toolkit import cache
 from scooter.backends import numba_backend as nb
-from scooter.cli import main
+from scooter.faces.cli import main
 from scooter_fixtures import model  # noqa: F401 (shared fixture)
 from fault_tools import read_only
 

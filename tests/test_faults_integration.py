@@ -11,8 +11,8 @@ import time
 import numpy as np
 import pytest
 
-from scooter.cli import main
-from scooter.simulate import DEFAULT_MAX_STEPS, MIN_RTOL, simulate
+from scooter.faces.cli import main
+from scooter.analysis.simulate import DEFAULT_MAX_STEPS, MIN_RTOL, simulate
 from scooter_fixtures import model  # noqa: F401 (shared fixture)
 
 STIFF = {"k4": 1e12}
@@ -107,8 +107,8 @@ def test_no_front_spring_is_a_fall_not_a_success(model):  # noqa: F811
 
 
 def test_bodies_below_the_ground_are_detected():
-    from scooter.model import BODIES, COORDINATES
-    from scooter.simulate import nonphysical_state
+    from scooter.models.model import BODIES, COORDINATES
+    from scooter.analysis.simulate import nonphysical_state
     T = np.linspace(0, 0.1, 11)
     q = np.zeros((11, len(COORDINATES)))
     r = np.ones((11, len(BODIES), 3))

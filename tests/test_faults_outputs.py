@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scooter.simulate
-from scooter import atomic
-from scooter.cli import main
+import scooter.analysis.simulate
+from scooter.toolkit import atomic
+from scooter.faces.cli import main
 from fault_tools import read_only
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,7 +29,7 @@ def _npz(path, value):
 
 @pytest.fixture(scope="module")
 def result():
-    return scooter.simulate.simulate("constant-speed", t_end=0.05, progress=False)
+    return scooter.analysis.simulate.simulate("constant-speed", t_end=0.05, progress=False)
 
 
 def test_a_writer_that_fails_midway_leaves_the_old_file(result, tmp_path, monkeypatch):
@@ -39,7 +39,7 @@ def test_a_writer_that_fails_midway_leaves_the_old_file(result, tmp_path, monkey
     def broken(path, **arrays):
         Path(path).write_bytes(b"PK\x03\x04 half a zip")
         raise OSError(28, "No space left on device")
-    monkeypatch.setattr(scooter.simulate.np, "savez_compressed", broken)
+    monkeypatch.setattr(scooter.analysis.simulate.np, "savez_compressed", broken)
     with pytest.raises(OSError, match="No space"):
         result.save_npz(target)
     assert target.read_bytes() == old
@@ -107,7 +107,7 @@ def _no_run(*args, **kwargs):
 @pytest.mark.parametrize("case", list(BAD))
 @pytest.mark.parametrize("option", ["--output", "--plot"])
 def test_bad_output_paths_exit_2_before_the_run(case, option, bad_places, monkeypatch, capsys):
-    monkeypatch.setattr(scooter.simulate, "simulate", _no_run)
+    monkeypatch.setattr(scooter.analysis.simulate, "simulate", _no_run)
     path, words = BAD[case](bad_places)
     if option == "--plot":
         path = path.with_suffix(".png")
@@ -119,7 +119,7 @@ def test_bad_output_paths_exit_2_before_the_run(case, option, bad_places, monkey
 
 
 def test_read_only_folder_exits_2_before_the_run(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(scooter.simulate, "simulate", _no_run)
+    monkeypatch.setattr(scooter.analysis.simulate, "simulate", _no_run)
     folder = tmp_path / "ro"
     folder.mkdir()
     with read_only(folder):

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scooter.cli import main
-from scooter.parameters import Parameters
-from scooter.simulate import simulate
+from scooter.faces.cli import main
+from scooter.models.parameters import Parameters
+from scooter.analysis.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 

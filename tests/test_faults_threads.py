@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from scooter.backends import get_backend
-from scooter.parameters import Parameters
-from scooter.simulate import simulate
+from scooter.models.parameters import Parameters
+from scooter.analysis.simulate import simulate
 from scooter_fixtures import model  # noqa: F401 (shared fixture)
 
 SCENARIOS = ("constant-speed", "brake", "rider-pitch")
@@ -91,7 +91,7 @@ def test_threads_share_one_instance_and_its_hooks(model, numba_backend):  # noqa
 
 
 def test_explorers_in_threads_match_sequential_runs(model, numba_backend):  # noqa: F811
-    from scooter.widgets import Explorer
+    from scooter.faces.widgets import Explorer
     original = sys.stderr
 
     def run(name, speed):
@@ -114,7 +114,7 @@ def test_explorers_in_threads_match_sequential_runs(model, numba_backend):  # no
 
 def test_dask_worker_threads_match_the_serial_sweep():
     distributed = pytest.importorskip("distributed")
-    from scooter.sweeps import parameter_sweep
+    from scooter.analysis.sweeps import parameter_sweep
     values, speeds = [80.0, 85.0, 90.0], np.array([3.0, 5.0, 7.0])
     serial = parameter_sweep("mB", values, speeds, model="benchmark-bicycle", progress=False)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=3, processes=False,

@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 from scooter_fixtures import lambdify_backend, model, thesis_state  # noqa: F401
-from scooter.initial import InitialConditionError, scooter_initial_state, solve_position
-from scooter.model import COORDINATES
-from scooter.parameters import Parameters
-from scooter.scenarios import get_scenario
+from scooter.models.initial import InitialConditionError, scooter_initial_state, solve_position
+from scooter.models.model import COORDINATES
+from scooter.models.parameters import Parameters
+from scooter.models.scenarios import get_scenario
 
 IDX = {c: i for i, c in enumerate(COORDINATES)}
 

@@ -4,7 +4,7 @@ import pytest
 import sympy as sp
 
 from scooter_fixtures import lambdify_backend, model, thesis_state  # noqa: F401
-from scooter.kinematics import (Frame, angular_velocity_from_rotation, convective_term,
+from scooter.toolkit.kinematics import (Frame, angular_velocity_from_rotation, convective_term,
                                 position_jacobian, rot_x, rot_y, rot_z, skew, unskew,
                                 velocity_jacobian_rate)
 
@@ -69,7 +69,7 @@ def test_scooter_angular_velocities_match_finite_rotation_rates(lambdify_backend
     rng = np.random.default_rng(1)
     q = q0 + 0.1 * rng.standard_normal(17)
     qd = rng.standard_normal(17)
-    from scooter.parameters import Parameters
+    from scooter.models.parameters import Parameters
     p = Parameters().vector()
     u = np.zeros(len(be.model.inputs))
     L = be._eval("L", q, qd, 0.0, p, u)

@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 from scooter.backends import get_backend
-from scooter.bicycle import BENCHMARK_REFERENCE, bicycle_initial_state, bicycle_model
-from scooter.catalog import running_state
-from scooter.disc import rolling_disc_model
-from scooter.integration import FallCriteria
-from scooter.simulate import ModelResult, simulate, simulate_model
-from scooter.stability import matrix_pencil
+from scooter.models.bicycle import BENCHMARK_REFERENCE, bicycle_initial_state, bicycle_model
+from scooter.models.catalog import running_state
+from scooter.models.disc import rolling_disc_model
+from scooter.backends.integration import FallCriteria
+from scooter.analysis.simulate import ModelResult, simulate, simulate_model
+from scooter.analysis.stability import matrix_pencil
 
 
 @pytest.fixture(scope="module")

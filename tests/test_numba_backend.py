@@ -14,14 +14,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scooter import cache
+from scooter.toolkit import cache
 from scooter.backends import DEFAULT_BACKEND, available_backends, get_backend
 from scooter.backends import numba_backend as nb
-from scooter.initial import scooter_initial_state
+from scooter.models.initial import scooter_initial_state
 from scooter_fixtures import lambdify_backend, model  # noqa: F401 (shared fixtures)
-from scooter.parameters import Parameters
-from scooter.scenarios import get_scenario, scenario_names
-from scooter.simulate import simulate
+from scooter.models.parameters import Parameters
+from scooter.models.scenarios import get_scenario, scenario_names
+from scooter.analysis.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -243,8 +243,8 @@ def test_fresh_process_loads_caches_and_survives_a_corrupt_numba_cache(model, nu
     code = ("import time; t0 = time.perf_counter()\n"
             "import numpy as np\n"
             "from scooter.backends import get_backend\n"
-            "from scooter.initial import scooter_initial_state\n"
-            "from scooter.parameters import Parameters\n"
+            "from scooter.models.initial import scooter_initial_state\n"
+            "from scooter.models.parameters import Parameters\n"
             "be = get_backend('numba')\n"
             "q0, qd0 = scooter_initial_state(be, Parameters(), 5.0, np.zeros(8))\n"
             "dy = be.rhs(0.0, np.concatenate([q0, qd0]), Parameters().vector(), np.zeros(8))\n"

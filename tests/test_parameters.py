@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from scooter.parameters import PARAMETER_NAMES, Parameters
+from scooter.models.parameters import PARAMETER_NAMES, Parameters
 
 
 def test_thesis_values_and_derived():

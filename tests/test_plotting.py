@@ -1,20 +1,20 @@
-"""Figures of :mod:`scooter.plotting`: labelled axes with units, the expected lines."""
+"""Figures of :mod:`scooter.faces.plotting`: labelled axes with units, the expected lines."""
 import dataclasses
 import re
 
 import numpy as np
 import pytest
 
-from scooter import plotting
-from scooter.model import COORDINATES
-from scooter.scenarios import get_scenario
+from scooter.faces import plotting
+from scooter.models.model import COORDINATES
+from scooter.models.scenarios import get_scenario
 
 UNIT = re.compile(r"\((m|rad|m/s|rad/s|N|N m|J|s|km/h|m or rad)\)$")
 
 
 @pytest.fixture(scope="module")
 def result():
-    from scooter.simulate import simulate
+    from scooter.analysis.simulate import simulate
     return simulate("constant-speed", t_end=0.3, progress=False)
 
 
@@ -158,9 +158,9 @@ def test_thesis_runs_asks_for_the_overlays():
 
 
 def test_cli_plot_writes_the_summary_figure(tmp_path, monkeypatch, result):
-    import scooter.simulate
-    from scooter.cli import main
-    monkeypatch.setattr(scooter.simulate, "simulate", lambda **kw: result)
+    import scooter.analysis.simulate
+    from scooter.faces.cli import main
+    monkeypatch.setattr(scooter.analysis.simulate, "simulate", lambda **kw: result)
     out = tmp_path / "summary.png"
     assert main(["simulate", "constant-speed", "--t-end", "0.3", "--quiet", "--plot", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

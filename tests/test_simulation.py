@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from scooter.model import CONSTRAINTS, COORDINATES
-from scooter.parameters import Parameters
-from scooter.simulate import simulate
+from scooter.models.model import CONSTRAINTS, COORDINATES
+from scooter.models.parameters import Parameters
+from scooter.analysis.simulate import simulate
 
 BACKEND = "lambdify"
 WEIGHT = 87.25 * 9.81

@@ -4,10 +4,10 @@ import json
 import numpy as np
 import pytest
 
-from scooter import cli
-from scooter.model import COORDINATES
-from scooter.parameters import Parameters
-from scooter.stability import (ReducedEquations, _coordinate_derivative, _equations,
+from scooter.faces import cli
+from scooter.models.model import COORDINATES
+from scooter.models.parameters import Parameters
+from scooter.analysis.stability import (ReducedEquations, _coordinate_derivative, _equations,
                                eigenvalues_vs_speed, linearise, matrix_pencil, name_lateral,
                                parse_speeds, perturbation_run, settling_fit, track)
 

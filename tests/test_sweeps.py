@@ -5,7 +5,7 @@ import operator
 import numpy as np
 import pytest
 
-from scooter.sweeps import SerialExecutor, get_executor, parameter_sweep, run_tasks
+from scooter.analysis.sweeps import SerialExecutor, get_executor, parameter_sweep, run_tasks
 
 SPEEDS = np.array([3.0, 5.0, 7.0])
 

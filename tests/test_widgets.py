@@ -4,13 +4,13 @@ import sys
 
 import pytest
 
-from scooter.parameters import Parameters
-from scooter.widgets import PARAMETER_SLIDERS, SETTING_SLIDERS, Explorer, explorer
+from scooter.models.parameters import Parameters
+from scooter.faces.widgets import PARAMETER_SLIDERS, SETTING_SLIDERS, Explorer, explorer
 
 
 @pytest.fixture(scope="module")
 def result():
-    from scooter.simulate import simulate
+    from scooter.analysis.simulate import simulate
     return simulate("brake", t_end=0.2, progress=False)
 
 

@@ -69,7 +69,7 @@ def reference_gain():
         return float(dv), float(dx), source
     if not os.environ.get("EXERCISES_NO_SIMULATION"):
         try:
-            from scooter.simulate import simulate
+            from scooter.analysis.simulate import simulate
         except ImportError:
             simulate = None
         if simulate is not None:

@@ -7,7 +7,7 @@ from test_ex14_scooter_lqr import B_5, ordered, reference_lqr
 
 pytestmark = pytest.mark.hidden
 ex = exercise("ex14_scooter_lqr")
-# scooter.control.state_space("scooter", 8.0); B does not depend on the speed
+# scooter.analysis.control.state_space("scooter", 8.0); B does not depend on the speed
 A_8 = np.array([
     [0.0, 0.0, 1.0, 0.0],
     [0.0, 0.0, 0.0, 1.0],

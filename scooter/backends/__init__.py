@@ -84,7 +84,7 @@ def get_backend(name: str = DEFAULT_BACKEND, model=None, progress=None, **option
     """
     factory = _factory(name)
     if model is None:
-        from ..model import scooter_model
+        from ..models.model import scooter_model
         model = scooter_model(progress=progress is not False)
     key = (name, model.key, tuple(sorted(options.items())))
     with _BUILD_LOCK:  # threads asking at once share one build

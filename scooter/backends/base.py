@@ -3,7 +3,7 @@
 To write a backend:
 
 1. Subclass :class:`Backend`; the constructor takes the
-   :class:`~scooter.system.DerivedModel`, optionally ``progress`` (print what the
+   :class:`~scooter.toolkit.system.DerivedModel`, optionally ``progress`` (print what the
    build is doing) and keyword options of your own.
 2. Implement :meth:`Backend.mass_matrix_and_forces`: ``M`` (n x n) and
    ``Q + Qv`` (n) at ``(t, q, qd, p, u)``.
@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..constraints import baumgarte_rhs
+from ..toolkit.constraints import baumgarte_rhs
 
 __all__ = ["Backend"]
 

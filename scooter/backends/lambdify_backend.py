@@ -1,7 +1,7 @@
 """The readable backend: ``sympy.lambdify`` pieces, assembled as the book writes them.
 
 Book section 10.2. Each symbolic piece of the
-:class:`~scooter.system.DerivedModel` becomes a numpy function of
+:class:`~scooter.toolkit.system.DerivedModel` becomes a numpy function of
 ``(q, qd, t, p, u)``; :meth:`LambdifyBackend.mass_matrix_and_forces` then
 reads exactly like equations (3.8) of the book::
 

@@ -1,0 +1,299 @@
+"""Benchmark the registered backends: ``python -m scooter bench [--json FILE]`` (book section 10.5).
+
+For each backend, in one run:
+
+``rhs_us``
+    median time of one right-hand-side evaluation ``backend.rhs(t, y, p, u)``
+    at the constant-speed initial state, microseconds (over ``--calls`` calls);
+``run_s``, ``n_steps``, ``n_rhs``
+    wall time of the full constant-speed scenario (10 s, default tolerances,
+    1001 output samples with their post-processing) with warm caches, and the
+    integrator's numbers of steps and right-hand sides (``us_per_step`` =
+    integration time per step);
+``controlled_run_s``, ``controlled_n_steps``
+    wall time of a controlled run: ``rider-roll`` (A = 0.05 rad, w = 0.5 rad/s)
+    over 10 s (or ``--t-end``) kept up by the ``lqr`` steer-torque controller
+    (book chapter 11), designed once beforehand (the design is not timed); on the
+    numba backend the controller runs inside the compiled integrator;
+``cold_start_s``
+    a fresh process with an empty cache folder: import, derive the model,
+    generate and compile (or lambdify), first right-hand side;
+``warm_start_s``
+    a fresh process with that cache folder filled: import, load the caches,
+    first right-hand side.
+
+``ratios`` are lambdify / numba (how many times faster numba is). The
+JSON file holds ``{"machine": {...}, "backends": {NAME: {...}}, "ratios": {...},
+"measured": "YYYY-MM-DD HH:MM UTC", "command": "python -m scooter bench ..."}``.
+
+>>> import argparse
+>>> parser = argparse.ArgumentParser()
+>>> add_arguments(parser)
+>>> parser.parse_args(["--calls", "10"]).calls
+10
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["add_arguments", "run", "benchmark", "machine_info", "start_time"]
+
+SCENARIO = "constant-speed"
+CONTROLLED_SCENARIO = "rider-roll"
+
+_START_CODE = """\
+import time
+t0 = time.perf_counter()
+import json
+import numpy as np
+from scooter.backends import get_backend
+from scooter.models.initial import scooter_initial_state
+from scooter.models.model import scooter_model
+from scooter.models.parameters import Parameters
+from scooter.models.scenarios import get_scenario
+model = scooter_model()
+be = get_backend({name!r}, model)
+sc, params = get_scenario({scenario!r}), Parameters()
+q0, qd0 = scooter_initial_state(be, params, sc.speed, sc.inputs(0.0))
+dy = be.rhs(0.0, np.concatenate([q0, qd0]), params.vector(), sc.inputs(0.0))
+print(json.dumps({{"seconds": time.perf_counter() - t0, "finite": bool(np.isfinite(dy).all())}}))
+"""
+
+
+def add_arguments(parser):
+    """Options of ``python -m scooter bench``."""
+    parser.add_argument("--json", default=None, metavar="FILE", help="also write the results here")
+    parser.add_argument("--backends", default=None, metavar="NAMES",
+                        help="comma-separated backends (default: all registered)")
+    parser.add_argument("--calls", type=int, default=2000,
+                        help="right-hand-side calls to time (median), default 2000")
+    parser.add_argument("--t-end", type=float, default=None,
+                        help="duration of the timed run, s (default: the scenario's 10 s)")
+    parser.add_argument("--no-cold-start", action="store_true",
+                        help="skip the cold start (the slowest part: compiles from scratch)")
+    parser.add_argument("--no-starts", action="store_true",
+                        help="skip both the cold and the warm start")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress messages (the table is still printed)")
+
+
+def machine_info() -> dict:
+    """What the numbers depend on: processor, cores, load, versions."""
+    import numba
+    import scipy
+    import sympy
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        load = [round(x, 2) for x in os.getloadavg()]
+    except (OSError, AttributeError):
+        load = None
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
+            "load_average_at_start": load, "python": platform.python_version(),
+            "numpy": np.__version__, "scipy": scipy.__version__, "sympy": sympy.__version__,
+            "numba": numba.__version__}
+
+
+def start_time(name, cache_dir=None, quiet=False, timeout=900) -> float:
+    """Seconds from the start of a fresh process to its first right-hand side.
+
+    ``cache_dir`` becomes ``SCOOTER_CACHE_DIR`` of that process (empty: a cold
+    start; filled: a warm one). The child's progress goes to stderr.
+    """
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["SCOOTER_CACHE_DIR"] = str(cache_dir)
+    code = _START_CODE.format(name=name, scenario=SCENARIO)
+    proc = subprocess.run([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,
+                          stderr=subprocess.DEVNULL if quiet else None, text=True,
+                          timeout=timeout)
+    if proc.returncode != 0:
+        raise RuntimeError(f"the start-up process of backend {name!r} failed "
+                           f"(exit status {proc.returncode})")
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    if not out["finite"]:
+        raise RuntimeError(f"backend {name!r}: the first right-hand side is not finite")
+    return float(out["seconds"])
+
+
+def _rhs_us(be, calls):
+    from ..models.initial import scooter_initial_state
+    from ..models.parameters import Parameters
+    from ..models.scenarios import get_scenario
+    sc, params = get_scenario(SCENARIO), Parameters()
+    q0, qd0 = scooter_initial_state(be, params, sc.speed, sc.inputs(0.0))
+    y, p, u = np.concatenate([q0, qd0]), params.vector(), sc.inputs(0.0)
+    for _ in range(min(10, calls)):
+        be.rhs(0.0, y, p, u)
+    times = np.empty(calls)
+    clock = time.perf_counter
+    for i in range(calls):
+        t0 = clock()
+        be.rhs(0.0, y, p, u)
+        times[i] = clock() - t0
+    return float(np.median(times) * 1e6)
+
+
+def benchmark(names, calls=2000, t_end=None, cold_start=True, starts=True, say=print,
+              quiet=False):
+    """Measure ``names`` (backend names); returns the JSON-ready dictionary.
+
+    ``say`` receives the progress messages; ``quiet`` also silences the
+    backends' own messages and those of the start-up processes.
+    """
+    import contextlib
+    import io
+    from ..backends import get_backend
+    from ..models.model import scooter_model
+    from ..analysis.simulate import simulate
+    from ..analysis.control import make_controller
+    from ..models.parameters import Parameters
+    from ..models.scenarios import get_scenario
+    machine = machine_info()
+    model = scooter_model(progress=False)
+    controlled = get_scenario(CONTROLLED_SCENARIO, t_end=t_end if t_end is not None else 10.0)
+    controller = make_controller("lqr", controlled, Parameters())
+    results = {}
+    for name in names:
+        say(f"[bench] {name}: building the backend (warm caches)")
+        with contextlib.redirect_stderr(io.StringIO()) if quiet else contextlib.nullcontext():
+            be = get_backend(name, model)
+        say(f"[bench] {name}: timing {calls} right-hand sides")
+        rhs_us = _rhs_us(be, calls)
+        say(f"[bench] {name}: {rhs_us:.2f} us per right-hand side; running {SCENARIO}")
+        res = simulate(SCENARIO, backend=name, model=model, t_end=t_end, progress=False)
+        meta = res.meta
+        results[name] = {
+            "rhs_us": rhs_us, "run_s": meta["wall_time_s"], "n_rhs": meta["n_rhs"],
+            "n_steps": meta["n_steps"], "integration_s": meta["integration_time_s"],
+            "us_per_step": 1e6 * meta["integration_time_s"] / max(meta["n_steps"], 1),
+            "integrator": meta["integrator"], "cold_start_s": None, "warm_start_s": None,
+        }
+        say(f"[bench] {name}: {meta['wall_time_s']:.3f} s for {res.t[-1]:g} s simulated "
+            f"({meta['n_steps']} steps, {meta['n_rhs']} right-hand sides)")
+        res = simulate(controlled, controller=controller, backend=name, model=model,
+                       progress=False)
+        if res.fell:
+            raise RuntimeError(f"backend {name!r}: the controlled {CONTROLLED_SCENARIO} run "
+                               f"fell at {res.fell_at:.3f} s")
+        results[name]["controlled_run_s"] = res.meta["wall_time_s"]
+        results[name]["controlled_n_steps"] = res.meta["n_steps"]
+        say(f"[bench] {name}: controlled {CONTROLLED_SCENARIO} (lqr) "
+            f"{res.meta['wall_time_s']:.3f} s for {res.t[-1]:g} s simulated")
+    if starts:
+        for name in names:
+            folder = Path(tempfile.mkdtemp(prefix="scooter-bench-")) if cold_start else None
+            try:
+                if cold_start:
+                    say(f"[bench] {name}: cold start in a fresh process (empty cache {folder})")
+                    results[name]["cold_start_s"] = start_time(name, folder, quiet=quiet)
+                    say(f"[bench] {name}: cold start {results[name]['cold_start_s']:.1f} s")
+                say(f"[bench] {name}: warm start in a fresh process")
+                results[name]["warm_start_s"] = start_time(name, folder, quiet=quiet)
+                say(f"[bench] {name}: warm start {results[name]['warm_start_s']:.2f} s")
+            finally:
+                if folder is not None:
+                    shutil.rmtree(folder, ignore_errors=True)
+    ratios = {}
+    if "lambdify" in results and "numba" in results:
+        a, b = results["lambdify"], results["numba"]
+        ratios = {"rhs": a["rhs_us"] / b["rhs_us"], "run": a["run_s"] / b["run_s"],
+                  "controlled_run": a["controlled_run_s"] / b["controlled_run_s"]}
+        if a["cold_start_s"] and b["cold_start_s"]:
+            ratios["cold_start"] = a["cold_start_s"] / b["cold_start_s"]
+        if a["warm_start_s"] and b["warm_start_s"]:
+            ratios["warm_start"] = a["warm_start_s"] / b["warm_start_s"]
+    try:
+        machine["load_average_at_end"] = [round(x, 2) for x in os.getloadavg()]
+    except (OSError, AttributeError):
+        pass
+    return {"machine": machine, "scenario": SCENARIO, "calls": calls, "backends": results,
+            "ratios": ratios, "measured": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+
+
+def format_table(data) -> str:
+    """The results as a text table, with the ratios below."""
+    def fmt(v, spec):
+        width = int(spec.split(".")[0])
+        return "-".rjust(width) if v is None else format(v, spec)
+
+    head = (f"{'backend':<10} {'rhs_us':>9} {'run_s':>8} {'n_steps':>8} {'n_rhs':>7} "
+            f"{'us/step':>9} {'cold_s':>7} {'warm_s':>7} {'ctrl_s':>7}")
+    lines = [head, "-" * len(head)]
+    for name, r in data["backends"].items():
+        lines.append(f"{name:<10} {fmt(r['rhs_us'], '9.2f')} {fmt(r['run_s'], '8.3f')} "
+                     f"{r['n_steps']:>8} {r['n_rhs']:>7} {fmt(r['us_per_step'], '9.1f')} "
+                     f"{fmt(r['cold_start_s'], '7.1f')} {fmt(r['warm_start_s'], '7.2f')} "
+                     f"{fmt(r.get('controlled_run_s'), '7.3f')}")
+    rat = data["ratios"]
+    if rat:
+        parts = [f"{k.replace('_', ' ')} {v:.1f}x" for k, v in rat.items()]
+        lines.append("numba speed-up (lambdify / numba): " + ", ".join(parts))
+    m = data["machine"]
+    lines.append(f"machine: {m['cpu']}, {m['cores']} cores, load average {m['load_average_at_start']}"
+                 f" at start; python {m['python']}, numba {m['numba']}")
+    return "\n".join(lines)
+
+
+def _command_line(args) -> str:
+    """The command that reproduces ``args`` (options at their defaults left out)."""
+    parts = ["python -m scooter bench"]
+    if args.backends:
+        parts.append(f"--backends {args.backends}")
+    if args.calls != 2000:
+        parts.append(f"--calls {args.calls}")
+    if args.t_end is not None:
+        parts.append(f"--t-end {args.t_end:g}")
+    parts += [flag for flag, on in (("--no-cold-start", args.no_cold_start),
+                                    ("--no-starts", args.no_starts)) if on]
+    if args.json:
+        parts.append(f"--json {args.json}")
+    return " ".join(parts)
+
+
+def run(args) -> int:
+    """``python -m scooter bench``: measure, print the table, optionally write JSON."""
+    from ..backends import available_backends
+    from .cli import UsageError
+    names = available_backends() if not args.backends else [
+        s.strip() for s in args.backends.split(",") if s.strip()]
+    unknown = [n for n in names if n not in available_backends()]
+    if unknown or not names:
+        raise UsageError(f"unknown backend(s) {', '.join(unknown) or '(none given)'}; "
+                         f"available backends: {', '.join(available_backends())}")
+    if len(set(names)) != len(names):
+        raise UsageError("--backends lists a backend twice")
+    if args.calls < 1:
+        raise UsageError(f"--calls must be at least 1, got {args.calls}")
+    if args.t_end is not None and not (0 < args.t_end <= 1000):
+        raise UsageError(f"--t-end must be in (0, 1000] s, got {args.t_end}")
+    if args.json:
+        from .cli import check_outputs
+        check_outputs(json=(args.json, None))
+    say = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    data = benchmark(names, calls=args.calls, t_end=args.t_end,
+                     cold_start=not (args.no_cold_start or args.no_starts),
+                     starts=not args.no_starts, say=say or (lambda msg: None), quiet=args.quiet)
+    data["command"] = _command_line(args)
+    print(format_table(data))
+    if args.json:
+        from ..toolkit.atomic import json_text, write_text
+        write_text(args.json, json_text(data, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return 0
