@@ -34,8 +34,8 @@ Tasks
 
 What the graders check: the effective mass; that distance, speed and acceleration are consistent
 (finite differences); the thesis' numbers at 10 s; and the speed and distance gained over 2 s
-against a simulation of the full scooter model (``scooter.analysis.simulate``, motor minus constant speed,
-when the package is installed; otherwise against a numerical integration).
+against a simulation of the full scooter model (``scooter.analysis.simulate``, motor minus
+constant speed, when the package is installed; otherwise against a numerical integration).
 """
 import numpy as np
 

@@ -6,7 +6,7 @@ import pytest
 import sympy as sp
 
 from scooter.models.bicycle import (BENCHMARK_REFERENCE, BICYCLE_COORDINATES, bicycle_model,
-                             bicycle_parameters, build_bicycle)
+                                    bicycle_parameters, build_bicycle)
 from scooter.toolkit.kinematics import Frame
 from scooter.toolkit.newton_euler import RigidBody, inertia_tensor
 from scooter.analysis.stability import benchmark_coefficients, eigenvalues_vs_speed, linearise

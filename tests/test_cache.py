@@ -1,6 +1,8 @@
 """The on-disk cache of derived expressions: reuse, atomic writes, corrupt files rebuilt."""
 import pickle
+import sys
 import time
+import types
 
 import pytest
 import sympy as sp
@@ -49,6 +51,63 @@ def test_corrupt_cache_file_is_rebuilt(tmp_cache, capsys):
     assert again.L == model.L
     key, obj = pickle.loads(path.read_bytes())      # rewritten, readable
     assert key == model.key
+
+
+def _class_of_the_flat_layout():
+    """A class that pickles as ``scooter.system.DerivedModel``: where it was before issue 14."""
+    old = types.ModuleType("scooter.system")
+    DerivedModel = type("DerivedModel", (), {"__module__": "scooter.system"})
+    old.DerivedModel = DerivedModel
+    return old, DerivedModel
+
+
+class _FlatLayoutGone:
+    """A finder that says ``scooter.system`` is not there, whatever else is installed."""
+
+    @staticmethod
+    def find_spec(name, path=None, target=None):
+        if name == "scooter.system":
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return None
+
+
+def test_an_entry_naming_a_module_that_moved_is_rebuilt(tmp_cache, capsys, monkeypatch):
+    """A derived model pickled before ``system.py`` moved to ``scooter/toolkit/`` (issue 14.1).
+
+    Unpickling it fails to import ``scooter.system``: one line says the entry is
+    stale, the model is derived again and the entry rewritten, no traceback.
+    """
+    monkeypatch.setattr(sys, "meta_path", [_FlatLayoutGone] + sys.meta_path)
+    model = _pendulum().derive(progress=False)
+    (path,) = tmp_cache.glob("derived-*.pkl")
+    old, DerivedModel = _class_of_the_flat_layout()
+    sys.modules["scooter.system"] = old
+    try:
+        data = pickle.dumps((model.key, DerivedModel()), protocol=pickle.HIGHEST_PROTOCOL)
+    finally:
+        del sys.modules["scooter.system"]
+    assert b"scooter.system" in data and b"toolkit" not in data
+    path.write_bytes(data)
+    with pytest.raises(ModuleNotFoundError):        # what a plain pickle.load would raise
+        pickle.loads(data)
+    assert cache.load("derived", model.key) is None
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "stale" in err and "scooter.system" in err, err
+    assert not path.exists()                        # removed, so the next run rebuilds it
+    path.write_bytes(data)
+    again = _pendulum().derive(progress=False)      # the same through derive: rebuilt
+    assert "stale" in capsys.readouterr().err
+    assert again.L == model.L
+    key, obj = pickle.loads(path.read_bytes())      # rewritten with the class's new path
+    assert key == model.key and type(obj).__module__ == "scooter.toolkit.system"
+
+
+def test_the_key_of_a_derived_model_names_the_module_of_its_class(monkeypatch):
+    """Moving ``DerivedModel`` to another module changes every key: old entries are not read."""
+    from scooter.toolkit import system
+    key = _pendulum().definition_key()
+    monkeypatch.setattr(system.DerivedModel, "__module__", "scooter.system")
+    assert _pendulum().definition_key() != key
 
 
 def test_atomic_write_leaves_no_temporary_files(tmp_cache):

@@ -5,8 +5,8 @@ import sympy as sp
 
 from scooter_fixtures import lambdify_backend, model, thesis_state  # noqa: F401
 from scooter.toolkit.kinematics import (Frame, angular_velocity_from_rotation, convective_term,
-                                position_jacobian, rot_x, rot_y, rot_z, skew, unskew,
-                                velocity_jacobian_rate)
+                                        position_jacobian, rot_x, rot_y, rot_z, skew, unskew,
+                                        velocity_jacobian_rate)
 
 
 @pytest.mark.parametrize("rot", [rot_x, rot_y, rot_z])

@@ -84,7 +84,8 @@ def test_an_upward_import_in_a_copy_is_reported(tmp_path):
                       "toolkit.kinematics (layer 0) imports analysis.sweeps (layer 3)"]
     graph = layers.import_graph(copy)
     assert "models.model" in graph["backends.codegen"]    # downward: allowed by the layers ...
-    vehicle = {t for t in graph["backends.codegen"] if t.split(".")[0] not in ("toolkit", "backends")}
+    vehicle = {t for t in graph["backends.codegen"]
+               if t.split(".")[0] not in ("toolkit", "backends")}
     assert vehicle == {"models.model"}                    # ... but it names a vehicle
 
 

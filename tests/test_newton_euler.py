@@ -4,9 +4,9 @@ import sympy as sp
 
 from scooter_fixtures import lambdify_backend, model, thesis_state  # noqa: F401
 from scooter.toolkit.kinematics import Frame
-from scooter.toolkit.newton_euler import (RigidBody, applied_loads_hat, inertia_tensor, mass_matrix_hat,
-                                  reduced_mass_matrix, generalized_forces, stacked_jacobians,
-                                  velocity_forces, velocity_loads_hat)
+from scooter.toolkit.newton_euler import (RigidBody, applied_loads_hat, inertia_tensor,
+                                          mass_matrix_hat, reduced_mass_matrix, generalized_forces,
+                                          stacked_jacobians, velocity_forces, velocity_loads_hat)
 from scooter.models.parameters import Parameters
 
 

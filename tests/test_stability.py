@@ -7,9 +7,10 @@ import pytest
 from scooter.faces import cli
 from scooter.models.model import COORDINATES
 from scooter.models.parameters import Parameters
-from scooter.analysis.stability import (ReducedEquations, _coordinate_derivative, _equations,
-                               eigenvalues_vs_speed, linearise, matrix_pencil, name_lateral,
-                               parse_speeds, perturbation_run, settling_fit, track)
+from scooter.analysis.stability import (ReducedEquations, eigenvalues_vs_speed, linearise,
+                                        matrix_pencil, name_lateral, parse_speeds, perturbation_run,
+                                        settling_fit, track)
+from scooter.analysis.stability.linearisation import _coordinate_derivative, _equations
 
 
 @pytest.fixture(scope="module")

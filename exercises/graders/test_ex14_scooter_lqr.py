@@ -1,8 +1,8 @@
 """Grader for exercise 14: the LQR that keeps the scooter upright at 5 m/s.
 
-The scooter's lateral matrices are typed again here (from ``scooter.analysis.control.state_space``; a test
-of the package, tests/test_exercise_control.py, checks them against the linearisation and runs
-the rider's gain in the nonlinear rider-roll scenario), so that an edited copy in the exercise is
+The scooter's lateral matrices are typed again here (from
+``scooter.analysis.control.state_space``; a test of the package, tests/test_exercise_control.py,
+checks them against the linearisation and runs the rider's gain in the nonlinear rider-roll scenario), so that an edited copy in the exercise is
 caught. The reference LQR is computed here from the Riccati equation, independently of the
 student's code.
 """

@@ -10,8 +10,8 @@ rad/s) obey
    \dot x = A\,x + B\,T_\delta,
 
 with ``A_5`` (4 x 4) and ``B_5`` (4 x 1) given below, computed by the package's linearisation
-(``scooter.analysis.control.state_space("scooter", 5.0)``). The linear-quadratic regulator is the state
-feedback :math:`T_\delta = -K x` that minimises the cost
+(``scooter.analysis.control.state_space("scooter", 5.0)``). The linear-quadratic regulator is
+the state feedback :math:`T_\delta = -K x` that minimises the cost
 
 .. math::
 

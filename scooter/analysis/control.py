@@ -91,10 +91,10 @@ class StateSpace:
 
 
 def _equations(model, params):
-    from . import stability
+    from .stability import linearisation
     key = (model, json.dumps(params, sort_keys=True, default=str) if params else "")
     if key not in _EQS:
-        _EQS[key] = stability._equations(model, params, False)
+        _EQS[key] = linearisation._equations(model, params, False)
     return _EQS[key]
 
 

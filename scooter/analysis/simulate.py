@@ -28,8 +28,8 @@ import scipy
 from ..toolkit.atomic import atomic_path, json_text
 from ..backends import DEFAULT_BACKEND, get_backend
 from ..backends.integration import (DEFAULT_MAX_STEPS, DEFAULT_MIN_STEP, EXPLICIT_METHODS, METHODS,
-                          FallCriteria, FunctionInputs, ZeroInputs, guard_reason,
-                          integrate_scipy)
+                                    FallCriteria, FunctionInputs, ZeroInputs, guard_reason,
+                                    integrate_scipy)
 from ..models.initial import scooter_initial_state
 from ..models.model import BODIES, CONSTRAINTS, COORDINATES, INPUTS, scooter_model
 from ..models.parameters import Parameters

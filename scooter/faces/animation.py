@@ -415,7 +415,7 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    """Simulate, then write the animation; bad input raises :class:`scooter.faces.cli.UsageError`."""
+    """Simulate, then write the animation; bad input raises :class:`~.cli.UsageError`."""
     from .cli import UsageError, check_outputs, simulation_kwargs
     from ..analysis.simulate import simulate
     check_outputs(output=(args.output, tuple("." + f for f in FORMATS)))

@@ -10,7 +10,7 @@ Commands
 ``animate SCENARIO``   write a 3-D animation (module :mod:`scooter.faces.animation`)
 ``stability``          eigenvalues versus speed (module :mod:`scooter.faces.stability_cli`)
 ``control``            closed-loop eigenvalues versus speed (module :mod:`scooter.analysis.control`)
-``layers``             which module imports which, layer by layer (module :mod:`scooter.faces.layers`)
+``layers``             which module imports which, by layer (module :mod:`scooter.faces.layers`)
 
 Exit status: 0 on success (a detected fall is a success), 2 with a one-line
 message on bad input, 1 when an output cannot be written, 130 on Ctrl-C
@@ -128,8 +128,8 @@ def simulation_kwargs(args):
     """Keyword arguments of :func:`scooter.analysis.simulate.simulate` from parsed options."""
     from ..models.parameters import Parameters
     from ..models.scenarios import scenario_names
-    from ..analysis.simulate import (DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_MIN_STEP, DEFAULT_RTOL,
-                           METHODS)
+    from ..analysis.simulate import (DEFAULT_ATOL, DEFAULT_MAX_STEPS, DEFAULT_MIN_STEP,
+                                     DEFAULT_RTOL, METHODS)
     if getattr(args, "scenario", None) is not None and args.scenario not in scenario_names():
         raise UsageError(f"unknown scenario {args.scenario!r}; choose one of: "
                          f"{', '.join(scenario_names())}")
@@ -172,7 +172,7 @@ _SCOOTER_ONLY = ("torque_slope", "amplitude", "omega", "controller", "gain", "to
 
 
 def _cmd_simulate_model(args):
-    """``simulate --model NAME``: any model of :mod:`scooter.models.catalog` from a running state."""
+    """``simulate --model NAME``: any model of :mod:`~scooter.models.catalog`, from running."""
     from ..backends import get_backend
     from ..models.catalog import MODEL_NAMES, get_model, running_state
     from ..analysis.simulate import DEFAULT_ATOL, DEFAULT_RTOL, METHODS, simulate_model

@@ -206,7 +206,7 @@ def build_bicycle() -> MultibodySystem:
 
 
 def bicycle_data(params=None) -> ModelData:
-    """What the bicycle hands down to the generic layers (:class:`~scooter.toolkit.system.ModelData`).
+    """What the bicycle hands down to the generic layers (a :class:`~.system.ModelData`).
 
     Position problem: ``z, theta, xiR, xiF`` from the guess ``(rR, 0, pi/2, pi/2)``
     (book section 9.1); independent speeds ``x_d`` (forward), ``phi_d``, ``delta_d``.
@@ -238,7 +238,7 @@ def bicycle_initial_state(backend, speed=4.0, roll=0.0, roll_rate=0.0, steer=0.0
 
 
 def bicycle_model(use_cache: bool = True, progress: bool = False):
-    """The derived benchmark bicycle (a :class:`~scooter.toolkit.system.DerivedModel`), cached on disk."""
+    """The derived benchmark bicycle (a :class:`~.system.DerivedModel`), cached on disk."""
     model = build_bicycle().derive(use_cache=use_cache, progress=progress)
     model.data = bicycle_data()
     return model

@@ -34,7 +34,8 @@ def running_state(name, backend, speed=5.0, roll=0.0, roll_rate=0.0):
     """``(q0, qd0)``: model ``name`` running straight at ``speed`` (m/s), leaning ``roll`` (rad).
 
     Scooter: :func:`~scooter.models.initial.scooter_initial_state` (``roll`` must be 0:
-    its roll follows from the rider). Bicycle: :func:`~scooter.models.bicycle.bicycle_initial_state`.
+    its roll follows from the rider). Bicycle:
+    :func:`~scooter.models.bicycle.bicycle_initial_state`.
     Rolling disc: lean ``phi = roll``, spin rate ``speed / R``.
     """
     import numpy as np

@@ -48,7 +48,7 @@ def disc_parameter_vector(**changes) -> np.ndarray:
 
 
 def build_rolling_disc() -> MultibodySystem:
-    """Assemble the rolling disc of book section 4.3 as a :class:`~scooter.toolkit.system.MultibodySystem`."""
+    """Assemble the rolling disc of book section 4.3 as a :class:`~.system.MultibodySystem`."""
     q = list(sp.symbols(DISC_COORDINATES))
     qd = list(sp.symbols([f"{c}_d" for c in DISC_COORDINATES]))
     t = sp.Symbol("t")
@@ -81,7 +81,7 @@ def disc_data() -> ModelData:
 
 
 def rolling_disc_model(use_cache: bool = True, progress: bool = False):
-    """The derived rolling disc (a :class:`~scooter.toolkit.system.DerivedModel`), cached on disk."""
+    """The derived rolling disc (a :class:`~.system.DerivedModel`), cached on disk."""
     model = build_rolling_disc().derive(use_cache=use_cache, progress=progress)
     model.data = disc_data()
     return model

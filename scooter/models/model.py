@@ -59,7 +59,7 @@ def SCOOTER_POSITION_GUESS(params):
 
 
 def scooter_data(params=None) -> ModelData:
-    """What the scooter hands down to the generic layers (:class:`~scooter.toolkit.system.ModelData`).
+    """What the scooter hands down to the generic layers (a :class:`~.system.ModelData`).
 
     Falls: the deck roll ``phi2``; the normal forces ``-lambda`` of ``rPF_z``
     (front) and ``rPR_z`` (rear).
@@ -92,7 +92,7 @@ def symbols():
 
 
 def build_scooter() -> MultibodySystem:
-    """Assemble the scooter as a :class:`~scooter.toolkit.system.MultibodySystem` (book sections 6.1-6.5)."""
+    """Assemble the scooter as a :class:`~.system.MultibodySystem` (book sections 6.1-6.5)."""
     q, qd, t, p = symbols()
     (x2, y2, z2, psi2, theta2, phi2, phi82, theta82, theta62, theta76, delta, s43, theta54,
      xi5, xi7, eta5, eta7) = q

@@ -106,7 +106,12 @@ def _path(kind: str, key: str) -> Path:
 
 
 def load(kind: str, key: str):
-    """The cached object, or ``None`` when missing; a corrupt entry is removed (with a message)."""
+    """The cached object, or ``None`` when missing; a corrupt entry is removed (with a message).
+
+    So is a stale one: an entry whose pickle names a module or class that no
+    longer exists (written before the package's modules moved), with a
+    one-line message that says so.
+    """
     path = _path(kind, key)
     if path.is_dir():
         _warn_once((str(path), "dir"), f"cache entry {path} is a folder, not a file: ignored "
@@ -120,14 +125,20 @@ def load(kind: str, key: str):
         if stored_key != key:
             raise ValueError("key mismatch")
         return obj
+    except (ImportError, AttributeError) as exc:
+        # a pickle names its classes by module path: an entry written before a module moved
+        # (or was renamed) is stale, not damaged; it is rebuilt like a corrupt one
+        print(f"scooter: cache file {path} is stale, it refers to code that is no longer there "
+              f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+              "rebuilding it", file=sys.stderr)
     except Exception as exc:  # any unreadable file is rebuilt
         print(f"scooter: cache file {path} is corrupt ({type(exc).__name__}); rebuilding it",
               file=sys.stderr)
-        try:
-            path.unlink()
-        except OSError:
-            pass
-        return None
+    try:
+        path.unlink()
+    except OSError:
+        pass
+    return None
 
 
 def store(kind: str, key: str, obj):

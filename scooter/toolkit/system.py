@@ -169,7 +169,7 @@ class MultibodySystem:
 
     @property
     def rates(self):
-        """Map from each coordinate to its speed symbol (for :class:`~scooter.toolkit.kinematics.Frame`)."""
+        """Map from each coordinate to its speed symbol (for :class:`~.kinematics.Frame`)."""
         return dict(zip(self.q, self.qd))
 
     # -- building -----------------------------------------------------------------------
@@ -249,7 +249,9 @@ class MultibodySystem:
 
     def definition_key(self) -> str:
         """A content hash of everything the derivation reads."""
-        parts = [self.name, self.q, self.qd, self.t, self.parameters, self.inputs, sp.__version__]
+        # the class's module path too: a pickled DerivedModel names it, so a move is a new key
+        parts = [self.name, self.q, self.qd, self.t, self.parameters, self.inputs, sp.__version__,
+                 f"{DerivedModel.__module__}.{DerivedModel.__qualname__}"]
         for b in self.bodies:
             parts += [b.name, sp.srepr(b.position), b.frame.rotations, sp.srepr(b.w), b.mass,
                       sp.srepr(b.inertia), sp.srepr(b.force), sp.srepr(b.moment)]
