@@ -310,13 +310,8 @@ def test_damaged_machine_code_is_never_loaded(model, numba_backend, tmp_path):
 
 # -- the generated sparse solve ---------------------------------------------------------------
 def _sparse_solve(numba_backend):
-    """The generated ``sparse_solve`` run as plain Python (it is compiled without a wrapper)."""
-    import math
-    text = numba_backend.module_path.read_text()
-    i = text.index("def sparse_solve(")
-    namespace = {"math": math, "np": np}
-    exec(text[i:text.index("\n\n\n", i)], namespace)
-    return namespace["sparse_solve"]
+    """The compiled ``sparse_solve`` (native machine code), callable from Python."""
+    return numba_backend.native_piece("sparse_solve")
 
 
 def test_sparse_solve_matches_dense_lu_and_refuses_bad_pivots(numba_backend):

@@ -31,6 +31,7 @@ call) and every compiled run its own, so one instance may be shared by threads.
 """
 from __future__ import annotations
 
+import ast
 import errno
 import hashlib
 import importlib.util
@@ -48,6 +49,8 @@ import numpy as np
 
 from .. import cache
 from ..codegen import GENERATOR_VERSION, pieces_source
+from ..codegen import math_imports as codegen_math_imports
+from . import native
 from .base import Backend
 
 __all__ = ["NumbaBackend", "KERNELS", "generated_module_path", "ensure_module_file", "module_key"]
@@ -669,10 +672,20 @@ def _numba_version():
     return numba.__version__
 
 
+def native_requested() -> bool:
+    """Whether the generated pieces go straight to LLVM (:mod:`~scooter.backends.native`).
+
+    On by default; ``SCOOTER_NATIVE=0`` compiles them with numba, as the kernels are.
+    """
+    return os.environ.get("SCOOTER_NATIVE", "1").strip() not in ("0", "no", "false", "off")
+
+
 def module_key(model) -> str:
     """Content key of the generated module: model, generator, kernels, numba and Python."""
+    pieces = (("native", native.NATIVE_VERSION, inspect.getsource(native))
+              if native_requested() else ("numba-pieces",))
     return cache.content_key("numba-backend", model.key, GENERATOR_VERSION, _kernel_source(),
-                             _numba_version(), sys.version_info[:2], np.__version__)
+                             _numba_version(), sys.version_info[:2], np.__version__, *pieces)
 
 
 def generated_module_path(model) -> Path:
@@ -681,14 +694,114 @@ def generated_module_path(model) -> Path:
     return cache.cache_dir() / f"numba-{key[:24]}" / f"{MODULE_PREFIX}{key[:24]}.py"
 
 
+#: The generated functions that :mod:`~scooter.backends.native` compiles straight to LLVM.
+NATIVE_PIECES = ("eval_dynamics", "eval_outputs", "sparse_solve")
+_TEXT_PREFIX = "_text_"
+
+
+def piece_shapes(sizes) -> dict:
+    """Shapes of the array arguments of the generated pieces, from the module's sizes."""
+    N, MH, M, NB6 = sizes["N"], sizes["MH"], sizes["M"], sizes["NB6"]
+    K, NPT, NP, NU = sizes["NBODIES"], sizes["NPOINTS"], sizes["NP"], sizes["NU"]
+    return dict(q=(N,), qd=(N,), p=(NP,), u=(NU,), L=(NB6, N), lqd=(NB6,), Mhat=(NB6, NB6),
+                Qhat=(NB6,), Qhat_v=(NB6,), C=(MH,), D=(M, N), E=(M,), Ddot_qd=(M,),
+                Edot=(M,), positions=(K, 3), rotations=(K, 3, 3), points=(NPT, 3),
+                potential=(1,), Mq=(N, N), b=(N + M,))
+
+
+def _sizes(tree) -> dict:
+    """The integer constants (``N = 17``) at the top level of a parsed text."""
+    return {node.targets[0].id: node.value.value for node in tree.body
+            if isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Name)
+            and isinstance(node.value, ast.Constant) and type(node.value.value) is int}
+
+
+def native_symbol(key, name) -> str:
+    """The symbol under which the native code of piece ``name`` is published."""
+    return f"scooter_{key[:24]}_{name}"
+
+
+def native_module_ir(text, key):
+    """LLVM IR of the ``_text_`` pieces of a generated module's text, and their signatures."""
+    tree = ast.parse(text)
+    lines = text.split("\n")
+    chunks = []
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and node.name.startswith(_TEXT_PREFIX):
+            chunk = "\n".join(lines[node.lineno - 1:node.end_lineno])
+            chunks.append(chunk.replace("def " + _TEXT_PREFIX, "def ", 1))
+    return native.translate("\n\n".join(chunks), piece_shapes(_sizes(tree)),
+                            native_symbol(key, ""), names=NATIVE_PIECES)
+
+
+#: IR built while a module text was written, for the backend that loads it next.
+_IR_MEMO: dict = {}
+
+
+def _native_pieces(pieces, key):
+    """``(wrappers, texts)``: numba wrappers that call the native pieces, and the pieces' text.
+
+    Raises :class:`~scooter.backends.native.Unsupported` when a piece cannot be translated.
+    """
+    tree = ast.parse(pieces)
+    lines = pieces.split("\n")
+    _module, signatures = native.translate(pieces, piece_shapes(_sizes(tree)),
+                                           native_symbol(key, ""), names=NATIVE_PIECES)
+    _IR_MEMO[key] = _module  # used by the backend that loads this text, if it is this process
+    keep, texts, wrappers = [], [], []
+    spans = {node.name: (node.lineno - 1, node.end_lineno) for node in tree.body
+             if isinstance(node, ast.FunctionDef) and node.name in NATIVE_PIECES}
+    inside = {i for a, b in spans.values() for i in range(a, b)}
+    keep = [line for i, line in enumerate(lines) if i not in inside]
+    for name, (a, b) in spans.items():
+        node = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == name)
+        text = "\n".join(lines[a:b]).replace(f"def {name}(", f"def {_TEXT_PREFIX}{name}(", 1)
+        texts.append(text)
+        args, returns_bool, written = signatures[name]
+        shapes = piece_shapes(_sizes(tree))
+        kinds = [f"{x}[]" if x in shapes else x for x in args]
+        passed = [x if x not in shapes or x in written else f"np.ascontiguousarray({x})"
+                  for x in args]
+        doc = ast.get_docstring(node) or ""
+        call = f"_native_{name}({', '.join(passed)})"
+        wrappers.append(
+            f"_native_{name} = native_function({native_symbol(key, name)!r}, {kinds!r}, "
+            f"{returns_bool})\n\n\n"
+            f"def {name}({', '.join(args)}):\n"
+            f'    """{doc.splitlines()[0] if doc else name}\n\n'
+            f"    Native code compiled from {_TEXT_PREFIX}{name} below (scooter.backends.native).\n"
+            f'    """\n'
+            f"    {'return ' if returns_bool else ''}{call}\n")
+    return "\n".join(keep).rstrip() + "\n\n\n" + "\n\n".join(wrappers), texts
+
+
 def module_text(model, key) -> str:
-    """The full text of the generated module, ending with its checksum line."""
+    """The full text of the generated module, ending with its checksum line.
+
+    With :func:`native_requested`, the pieces ``eval_dynamics``, ``eval_outputs``
+    and ``sparse_solve`` stay in the module as plain functions (``_text_...``, not
+    compiled by numba) and numba compiles small wrappers that call their native
+    code instead; ``NATIVE`` in the module says which.
+    """
     pieces, _digest = pieces_source(model)
+    texts, is_native = [], False
+    if native_requested():
+        try:
+            pieces, texts = _native_pieces(pieces, key)
+            is_native = True
+        except native.Unsupported as exc:
+            print(f"scooter: the generated pieces of model {model.name!r} cannot go straight to "
+                  f"LLVM ({exc}); numba compiles them", file=sys.stderr)
     pieces = pieces.replace("\ndef ", "\n" + _DECORATORS["generated"] + "\ndef ")
+    pieces = f"NATIVE = {is_native}\n" + pieces
+    if texts:
+        pieces += ("\n\n\n# The text the native pieces are compiled from (never run by numba).\n"
+                   + "\n\n\n".join(texts))
     head = (f'"""Fast-backend module for model {model.name!r}, generated by scooter.codegen.\n\n'
             "Do not edit: it is rebuilt when the model, the generator, the kernels of\n"
             "scooter.backends.numba_backend or the numba version change.\n"
             f'"""\nimport math\n\nimport numpy as np\nfrom numba import njit\n\n'
+            "from scooter.backends.native import native_function\n\n"
             f'KEY = "{key}"\n')
     body = head + "\n" + pieces + "\n\n" + _kernel_source()
     digest = hashlib.sha256(body.encode()).hexdigest()
@@ -952,6 +1065,7 @@ class NumbaBackend(Backend):
         self._key = module_key(model)
         self.module_path = generated_module_path(model)
         self._mod = self._load_module(model)
+        self._load_native()
         self._point_names = list(model.points)
         self._compile_entry_points()
         self._tls = threading.local()
@@ -1004,6 +1118,59 @@ class NumbaBackend(Backend):
         self._cache_mode = "temporary"
         self.module_path = path = _temporary_module(model, self._key)
         return _import_path(path, name)
+
+    def native_path(self) -> Path:
+        """The cached machine code of the native pieces, for this processor."""
+        return self.module_path.with_name(
+            f"{self.module_path.stem}.native-{native.host_tag()}.bin")
+
+    def _load_native(self):
+        """Publish the machine code of the native pieces (cached or compiled now).
+
+        Before any numba function of the module runs: their code calls it by name.
+        """
+        self.native = bool(getattr(self._mod, "NATIVE", False))
+        if not self.native:
+            return
+        symbols = [native_symbol(self._key, name) for name in NATIVE_PIECES]
+        if all(native.published(s) for s in symbols):
+            return
+        t0 = time.perf_counter()
+
+        def build():
+            self._say("compiling the generated pieces straight to machine code (LLVM) ...")
+            ir = _IR_MEMO.pop(self._key, None)
+            if ir is None:
+                ir = native_module_ir(self.module_path.read_text(), self._key)[0]
+            return ir
+
+        _addresses, loaded = native.load_or_build(
+            self.native_path(), build, symbols, say=self._say,
+            write=self._cache_mode != "read-only")
+        self._say(f"{'loaded' if loaded else 'compiled'} the native pieces in "
+                  f"{time.perf_counter() - t0:.1f} s")
+
+    def native_piece(self, name):
+        """Piece ``name`` (of :data:`NATIVE_PIECES`) as a Python callable over ctypes.
+
+        The native machine code when the pieces went straight to LLVM; otherwise
+        the generated Python text, run by the interpreter. For tests and the book.
+        """
+        if name not in NATIVE_PIECES:
+            raise ValueError(f"name must be one of {NATIVE_PIECES}, not {name!r}")
+        text = self.module_path.read_text()
+        if not self.native:
+            i = text.index(f"def {name}(")
+            namespace = {"math": math, "np": np}
+            exec(codegen_math_imports(text[i:]) + text[i:text.index("\n\n\n", i)],  # noqa: S102
+                 namespace)
+            return namespace[name]
+        _module, signatures = native_module_ir(text, self._key)
+        args, returns_bool, _written = signatures[name]
+        shapes = piece_shapes(_sizes(ast.parse(text)))
+        return native.python_callable(native_symbol(self._key, name),
+                                      [f"{a}[]" if a in shapes else a for a in args],
+                                      returns_bool)
 
     def _compile_entry_points(self):
         """Compile (or load from numba's cache) each entry point, with progress messages."""
