@@ -22,7 +22,14 @@ For each backend, in one run:
     a fresh process with that cache folder filled: import, load the caches,
     first right-hand side.
 
-``ratios`` are lambdify / numba (how many times faster numba is). The
+``numba-pieces`` is the numba backend with its generated pieces compiled by
+numba instead of straight to LLVM (``NumbaBackend(model, native=False)``,
+``SCOOTER_NATIVE=0`` for the start-up processes): the cold start before
+:mod:`scooter.backends.native`, measured in the same run. It is measured by
+default and can be named in ``--backends`` like a backend.
+
+``ratios`` are lambdify / numba (how many times faster numba is), and
+``native_ratios`` numba-pieces / numba. The
 JSON file holds ``{"machine": {...}, "backends": {NAME: {...}}, "ratios": {...},
 "measured": "YYYY-MM-DD HH:MM UTC", "command": "python -m scooter bench ..."}``.
 
@@ -46,7 +53,24 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["add_arguments", "run", "benchmark", "machine_info", "start_time"]
+__all__ = ["add_arguments", "run", "benchmark", "machine_info", "start_time", "VARIANTS",
+           "bench_names"]
+
+#: Rows of the benchmark that are a registered backend built with options:
+#: ``name: (backend, options, environment of the start-up processes)``.
+VARIANTS = {"numba-pieces": ("numba", {"native": False}, {"SCOOTER_NATIVE": "0"})}
+
+
+def bench_names() -> list:
+    """What ``bench`` measures by default: every registered backend and the variants."""
+    from .backends import available_backends
+    names = available_backends()
+    return names + [v for v, (base, _o, _e) in VARIANTS.items() if base in names]
+
+
+def _variant(name):
+    """``(backend, options, env)`` of a benchmark row."""
+    return VARIANTS.get(name, (name, {}, {}))
 
 SCENARIO = "constant-speed"
 CONTROLLED_SCENARIO = "rider-roll"
@@ -74,7 +98,7 @@ def add_arguments(parser):
     """Options of ``python -m scooter bench``."""
     parser.add_argument("--json", default=None, metavar="FILE", help="also write the results here")
     parser.add_argument("--backends", default=None, metavar="NAMES",
-                        help="comma-separated backends (default: all registered)")
+                        help="comma-separated backends (default: all registered, and numba-pieces)")
     parser.add_argument("--calls", type=int, default=2000,
                         help="right-hand-side calls to time (median), default 2000")
     parser.add_argument("--t-end", type=float, default=None,
@@ -110,13 +134,14 @@ def machine_info() -> dict:
             "numba": numba.__version__}
 
 
-def start_time(name, cache_dir=None, quiet=False, timeout=900) -> float:
+def start_time(name, cache_dir=None, quiet=False, timeout=900, env=None) -> float:
     """Seconds from the start of a fresh process to its first right-hand side.
 
     ``cache_dir`` becomes ``SCOOTER_CACHE_DIR`` of that process (empty: a cold
-    start; filled: a warm one). The child's progress goes to stderr.
+    start; filled: a warm one). The child's progress goes to stderr. ``env``
+    adds variables to the child's environment.
     """
-    env = dict(os.environ)
+    env = dict(os.environ, **(env or {}))
     if cache_dir is not None:
         env["SCOOTER_CACHE_DIR"] = str(cache_dir)
     code = _START_CODE.format(name=name, scenario=SCENARIO)
@@ -172,12 +197,13 @@ def benchmark(names, calls=2000, t_end=None, cold_start=True, starts=True, say=p
     results = {}
     for name in names:
         say(f"[bench] {name}: building the backend (warm caches)")
+        base, options, _env = _variant(name)
         with contextlib.redirect_stderr(io.StringIO()) if quiet else contextlib.nullcontext():
-            be = get_backend(name, model)
+            be = get_backend(base, model, **options)
         say(f"[bench] {name}: timing {calls} right-hand sides")
         rhs_us = _rhs_us(be, calls)
         say(f"[bench] {name}: {rhs_us:.2f} us per right-hand side; running {SCENARIO}")
-        res = simulate(SCENARIO, backend=name, model=model, t_end=t_end, progress=False)
+        res = simulate(SCENARIO, backend=be, model=model, t_end=t_end, progress=False)
         meta = res.meta
         results[name] = {
             "rhs_us": rhs_us, "run_s": meta["wall_time_s"], "n_rhs": meta["n_rhs"],
@@ -187,7 +213,7 @@ def benchmark(names, calls=2000, t_end=None, cold_start=True, starts=True, say=p
         }
         say(f"[bench] {name}: {meta['wall_time_s']:.3f} s for {res.t[-1]:g} s simulated "
             f"({meta['n_steps']} steps, {meta['n_rhs']} right-hand sides)")
-        res = simulate(controlled, controller=controller, backend=name, model=model,
+        res = simulate(controlled, controller=controller, backend=be, model=model,
                        progress=False)
         if res.fell:
             raise RuntimeError(f"backend {name!r}: the controlled {CONTROLLED_SCENARIO} run "
@@ -199,13 +225,14 @@ def benchmark(names, calls=2000, t_end=None, cold_start=True, starts=True, say=p
     if starts:
         for name in names:
             folder = Path(tempfile.mkdtemp(prefix="scooter-bench-")) if cold_start else None
+            base, _options, env = _variant(name)
             try:
                 if cold_start:
                     say(f"[bench] {name}: cold start in a fresh process (empty cache {folder})")
-                    results[name]["cold_start_s"] = start_time(name, folder, quiet=quiet)
+                    results[name]["cold_start_s"] = start_time(base, folder, quiet=quiet, env=env)
                     say(f"[bench] {name}: cold start {results[name]['cold_start_s']:.1f} s")
                 say(f"[bench] {name}: warm start in a fresh process")
-                results[name]["warm_start_s"] = start_time(name, folder, quiet=quiet)
+                results[name]["warm_start_s"] = start_time(base, folder, quiet=quiet, env=env)
                 say(f"[bench] {name}: warm start {results[name]['warm_start_s']:.2f} s")
             finally:
                 if folder is not None:
@@ -219,12 +246,19 @@ def benchmark(names, calls=2000, t_end=None, cold_start=True, starts=True, say=p
             ratios["cold_start"] = a["cold_start_s"] / b["cold_start_s"]
         if a["warm_start_s"] and b["warm_start_s"]:
             ratios["warm_start"] = a["warm_start_s"] / b["warm_start_s"]
+    native_ratios = {}
+    if "numba-pieces" in results and "numba" in results:
+        a, b = results["numba-pieces"], results["numba"]
+        native_ratios = {"rhs": a["rhs_us"] / b["rhs_us"], "run": a["run_s"] / b["run_s"]}
+        for k in ("cold_start", "warm_start"):
+            if a[k + "_s"] and b[k + "_s"]:
+                native_ratios[k] = a[k + "_s"] / b[k + "_s"]
     try:
         machine["load_average_at_end"] = [round(x, 2) for x in os.getloadavg()]
     except (OSError, AttributeError):
         pass
     return {"machine": machine, "scenario": SCENARIO, "calls": calls, "backends": results,
-            "ratios": ratios, "measured": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+            "ratios": ratios, "native_ratios": native_ratios, "measured": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
 
 
 def format_table(data) -> str:
@@ -233,11 +267,11 @@ def format_table(data) -> str:
         width = int(spec.split(".")[0])
         return "-".rjust(width) if v is None else format(v, spec)
 
-    head = (f"{'backend':<10} {'rhs_us':>9} {'run_s':>8} {'n_steps':>8} {'n_rhs':>7} "
+    head = (f"{'backend':<12} {'rhs_us':>9} {'run_s':>8} {'n_steps':>8} {'n_rhs':>7} "
             f"{'us/step':>9} {'cold_s':>7} {'warm_s':>7} {'ctrl_s':>7}")
     lines = [head, "-" * len(head)]
     for name, r in data["backends"].items():
-        lines.append(f"{name:<10} {fmt(r['rhs_us'], '9.2f')} {fmt(r['run_s'], '8.3f')} "
+        lines.append(f"{name:<12} {fmt(r['rhs_us'], '9.2f')} {fmt(r['run_s'], '8.3f')} "
                      f"{r['n_steps']:>8} {r['n_rhs']:>7} {fmt(r['us_per_step'], '9.1f')} "
                      f"{fmt(r['cold_start_s'], '7.1f')} {fmt(r['warm_start_s'], '7.2f')} "
                      f"{fmt(r.get('controlled_run_s'), '7.3f')}")
@@ -245,6 +279,10 @@ def format_table(data) -> str:
     if rat:
         parts = [f"{k.replace('_', ' ')} {v:.1f}x" for k, v in rat.items()]
         lines.append("numba speed-up (lambdify / numba): " + ", ".join(parts))
+    rat = data.get("native_ratios")
+    if rat:
+        parts = [f"{k.replace('_', ' ')} {v:.2f}x" for k, v in rat.items()]
+        lines.append("pieces straight to LLVM (numba-pieces / numba): " + ", ".join(parts))
     m = data["machine"]
     lines.append(f"machine: {m['cpu']}, {m['cores']} cores, load average {m['load_average_at_start']}"
                  f" at start; python {m['python']}, numba {m['numba']}")
@@ -269,14 +307,14 @@ def _command_line(args) -> str:
 
 def run(args) -> int:
     """``python -m scooter bench``: measure, print the table, optionally write JSON."""
-    from .backends import available_backends
     from .cli import UsageError
-    names = available_backends() if not args.backends else [
+    known = bench_names()
+    names = known if not args.backends else [
         s.strip() for s in args.backends.split(",") if s.strip()]
-    unknown = [n for n in names if n not in available_backends()]
+    unknown = [n for n in names if n not in known]
     if unknown or not names:
         raise UsageError(f"unknown backend(s) {', '.join(unknown) or '(none given)'}; "
-                         f"available backends: {', '.join(available_backends())}")
+                         f"available: {', '.join(known)}")
     if len(set(names)) != len(names):
         raise UsageError("--backends lists a backend twice")
     if args.calls < 1:

@@ -26,7 +26,7 @@ import numpy as np
 import scipy
 
 from .atomic import atomic_path, json_text
-from .backends import DEFAULT_BACKEND, get_backend
+from .backends import DEFAULT_BACKEND, resolve_backend
 from .integration import (DEFAULT_MAX_STEPS, DEFAULT_MIN_STEP, EXPLICIT_METHODS, METHODS,
                           FallCriteria, FunctionInputs, ZeroInputs, guard_reason,
                           integrate_scipy)
@@ -275,8 +275,8 @@ def simulate_model(model, initial_state, t_end, *, inputs=None, backend=DEFAULT_
     inputs : None, callable or inputs object
         None: every input zero (compiled); ``f(t, q, qd) -> u``; or an object with
         ``inputs_at(t, q, qd)`` (and optionally ``compiled_inputs(model)``).
-    backend : str
-        A registered backend.
+    backend : str or Backend
+        A registered backend, or a backend instance built for ``model``.
     params : array, optional
         Parameter vector in ``model.parameters`` order (default: the model's data).
     """
@@ -311,7 +311,7 @@ def simulate_model(model, initial_state, t_end, *, inputs=None, backend=DEFAULT_
     if p.size != len(model.parameters) or not np.all(np.isfinite(p)):
         raise ValueError(f"params must be {len(model.parameters)} finite values in the order "
                          f"{[str(s) for s in model.parameters]}")
-    be = get_backend(backend, model, progress=progress)
+    be = resolve_backend(backend, model, progress=progress)
     y0 = _state_vector(initial_state, be.n)
     t_grid = np.arange(0.0, t_end + 0.5 * dt_out, dt_out)
     t_grid[-1] = min(t_grid[-1], t_end)
@@ -371,8 +371,9 @@ def simulate(scenario="constant-speed", initial_state=None, t_end=None, *, input
     ----------
     scenario : str or Scenario
         One of ``constant-speed, motor, brake, rider-pitch, rider-roll``.
-    backend : str
-        A registered backend (:func:`~scooter.backends.available_backends`).
+    backend : str or Backend
+        A registered backend (:func:`~scooter.backends.available_backends`), or a
+        backend instance built for the scooter model.
     params : Parameters or dict, optional
         Physical parameters (thesis values by default).
     t_end, speed, torque_slope, amplitude, omega : float, optional
@@ -465,7 +466,7 @@ def simulate(scenario="constant-speed", initial_state=None, t_end=None, *, input
         raise ValueError(f"unknown integrator {integrator!r}; choose 'auto' or 'scipy'")
     sc = _with_controller(sc, controller, params, gain, torque_limit)
     model = model if model is not None else scooter_model(progress=progress)
-    be = get_backend(backend, model, progress=progress)
+    be = resolve_backend(backend, model, progress=progress)
     p = params.vector()
     q0, qd0 = scooter_initial_state(be, params, sc.speed, sc.inputs(0.0),
                                     roll_rate=sc.roll_rate)

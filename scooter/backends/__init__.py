@@ -24,7 +24,8 @@ import threading
 
 from .base import Backend
 
-__all__ = ["Backend", "register_backend", "available_backends", "get_backend", "DEFAULT_BACKEND"]
+__all__ = ["Backend", "register_backend", "available_backends", "get_backend", "resolve_backend",
+           "DEFAULT_BACKEND"]
 
 _FACTORIES: dict = {}
 _INSTANCES: dict = {}
@@ -93,6 +94,24 @@ def get_backend(name: str = DEFAULT_BACKEND, model=None, progress=None, **option
                 options = dict(options, progress=progress)
             _INSTANCES[key] = factory(model, **options)
         return _INSTANCES[key]
+
+
+def resolve_backend(backend, model, progress=None) -> Backend:
+    """``backend`` itself if it is a :class:`Backend` built for ``model``, else :func:`get_backend`.
+
+    Lets a caller hand :func:`scooter.simulate.simulate` an instance built with
+    options (``NumbaBackend(model, native=False)``) instead of a name.
+    """
+    if isinstance(backend, Backend):
+        if backend.model.key != model.key:
+            raise ValueError(f"backend was built for model {backend.model.name!r}, not for "
+                             f"{model.name!r}")
+        return backend
+    if not isinstance(backend, str):
+        raise ValueError(f"backend must be a backend name or a Backend instance, not "
+                         f"{type(backend).__name__}; available backends: "
+                         f"{', '.join(available_backends())}")
+    return get_backend(backend, model, progress=progress)
 
 
 register_backend("lambdify", "scooter.backends.lambdify_backend:LambdifyBackend")

@@ -312,7 +312,7 @@ def native_function(symbol, args, returns_bool):
             if is_array:
                 if not (isinstance(ty, types.Array) and ty.dtype == types.float64
                         and ty.layout == "C"):
-                    raise TypingError(f"{symbol}: {name} must be a C-contiguous float64 array, "
+                    raise TypingError(f"{symbol}: {name[:-2]} must be a C-contiguous float64 array, "
                                       f"not {ty}")
             elif not isinstance(ty, (types.Float, types.Integer)):
                 raise TypingError(f"{symbol}: {name} must be a number, not {ty}")
@@ -480,7 +480,10 @@ def load_or_build(path, build, symbols, say=None, write=True):
             if library is None:
                 say(f"cached machine code {path.name} is damaged or stale: compiling it again")
     if library is not None:
-        return publish(library, symbols), True
+        try:
+            return publish(library, symbols), True
+        except RuntimeError as exc:  # a sound file that lacks a function: not ours to trust
+            say(f"cached machine code {path.name} is incomplete ({exc}): compiling it again")
     module = build()
     library = _compile(module, path.stem)
     if write:

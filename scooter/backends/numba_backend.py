@@ -50,7 +50,7 @@ import numpy as np
 from .. import cache
 from ..codegen import GENERATOR_VERSION, pieces_source
 from ..codegen import math_imports as codegen_math_imports
-from . import native
+from . import native as _native
 from .base import Backend
 
 __all__ = ["NumbaBackend", "KERNELS", "generated_module_path", "ensure_module_file", "module_key"]
@@ -672,25 +672,28 @@ def _numba_version():
     return numba.__version__
 
 
-def native_requested() -> bool:
+def native_requested(native=None) -> bool:
     """Whether the generated pieces go straight to LLVM (:mod:`~scooter.backends.native`).
 
-    On by default; ``SCOOTER_NATIVE=0`` compiles them with numba, as the kernels are.
+    ``native`` if given; else on, unless the environment sets ``SCOOTER_NATIVE=0``
+    (then numba compiles the pieces, as it compiles the kernels).
     """
-    return os.environ.get("SCOOTER_NATIVE", "1").strip() not in ("0", "no", "false", "off")
+    if native is not None:
+        return bool(native)
+    return os.environ.get("SCOOTER_NATIVE", "1").strip().lower() not in ("0", "no", "false", "off")
 
 
-def module_key(model) -> str:
-    """Content key of the generated module: model, generator, kernels, numba and Python."""
-    pieces = (("native", native.NATIVE_VERSION, inspect.getsource(native))
-              if native_requested() else ("numba-pieces",))
+def module_key(model, native=None) -> str:
+    """Content key of the generated module: model, generator, kernels, numba, Python, mode."""
+    pieces = (("native", _native.NATIVE_VERSION, inspect.getsource(_native))
+              if native_requested(native) else ("numba-pieces",))
     return cache.content_key("numba-backend", model.key, GENERATOR_VERSION, _kernel_source(),
                              _numba_version(), sys.version_info[:2], np.__version__, *pieces)
 
 
-def generated_module_path(model) -> Path:
+def generated_module_path(model, native=None) -> Path:
     """Where the generated module of ``model`` lives (in the cache folder)."""
-    key = module_key(model)
+    key = module_key(model, native)
     return cache.cache_dir() / f"numba-{key[:24]}" / f"{MODULE_PREFIX}{key[:24]}.py"
 
 
@@ -730,7 +733,7 @@ def native_module_ir(text, key):
         if isinstance(node, ast.FunctionDef) and node.name.startswith(_TEXT_PREFIX):
             chunk = "\n".join(lines[node.lineno - 1:node.end_lineno])
             chunks.append(chunk.replace("def " + _TEXT_PREFIX, "def ", 1))
-    return native.translate("\n\n".join(chunks), piece_shapes(_sizes(tree)),
+    return _native.translate("\n\n".join(chunks), piece_shapes(_sizes(tree)),
                             native_symbol(key, ""), names=NATIVE_PIECES)
 
 
@@ -741,11 +744,11 @@ _IR_MEMO: dict = {}
 def _native_pieces(pieces, key):
     """``(wrappers, texts)``: numba wrappers that call the native pieces, and the pieces' text.
 
-    Raises :class:`~scooter.backends.native.Unsupported` when a piece cannot be translated.
+    Raises :class:`~scooter.backends._native.Unsupported` when a piece cannot be translated.
     """
     tree = ast.parse(pieces)
     lines = pieces.split("\n")
-    _module, signatures = native.translate(pieces, piece_shapes(_sizes(tree)),
+    _module, signatures = _native.translate(pieces, piece_shapes(_sizes(tree)),
                                            native_symbol(key, ""), names=NATIVE_PIECES)
     _IR_MEMO[key] = _module  # used by the backend that loads this text, if it is this process
     keep, texts, wrappers = [], [], []
@@ -775,7 +778,7 @@ def _native_pieces(pieces, key):
     return "\n".join(keep).rstrip() + "\n\n\n" + "\n\n".join(wrappers), texts
 
 
-def module_text(model, key) -> str:
+def module_text(model, key, native=None) -> str:
     """The full text of the generated module, ending with its checksum line.
 
     With :func:`native_requested`, the pieces ``eval_dynamics``, ``eval_outputs``
@@ -785,11 +788,11 @@ def module_text(model, key) -> str:
     """
     pieces, _digest = pieces_source(model)
     texts, is_native = [], False
-    if native_requested():
+    if native_requested(native):
         try:
             pieces, texts = _native_pieces(pieces, key)
             is_native = True
-        except native.Unsupported as exc:
+        except _native.Unsupported as exc:
             print(f"scooter: the generated pieces of model {model.name!r} cannot go straight to "
                   f"LLVM ({exc}); numba compiles them", file=sys.stderr)
     pieces = pieces.replace("\ndef ", "\n" + _DECORATORS["generated"] + "\ndef ")
@@ -817,15 +820,15 @@ def _checksum_ok(path: Path) -> bool:
     return bool(sep) and last.strip() == hashlib.sha256(body.encode()).hexdigest()
 
 
-def ensure_module_file(model, path=None, key=None, say=None) -> bool:
+def ensure_module_file(model, path=None, key=None, say=None, native=None) -> bool:
     """Write the generated module of ``model`` unless a valid one exists; True if written.
 
     A file whose checksum line does not match its text (truncated, edited,
     half-written by a crashed process) is removed with its compiled code and
     generated anew. The write is atomic.
     """
-    key = key or module_key(model)
-    path = Path(path) if path is not None else generated_module_path(model)
+    key = key or module_key(model, native)
+    path = Path(path) if path is not None else generated_module_path(model, native)
     say = say or (lambda msg: None)
     if path.is_dir() or path.parent.is_file():
         raise IsADirectoryError(errno.EISDIR, "an entry of the wrong kind is in the way",
@@ -837,7 +840,7 @@ def ensure_module_file(model, path=None, key=None, say=None) -> bool:
         shutil.rmtree(path.parent / "__pycache__", ignore_errors=True)
         path.unlink(missing_ok=True)
     say(f"generating code for model {model.name!r} (common subexpressions)")
-    text = module_text(model, key)
+    text = module_text(model, key, native)
     # Create the file atomically and only if no other process has done so meanwhile:
     # rewriting it would change its modification time and invalidate numba's cache.
     tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
@@ -1021,14 +1024,14 @@ def _writable(folder: Path) -> bool:
     return folder.is_dir() and can_write(folder)
 
 
-def _temporary_module(model, key) -> Path:
+def _temporary_module(model, key, native=None) -> Path:
     """The generated module written to a fresh temporary folder, removed when Python exits."""
     import atexit
     import tempfile
     folder = Path(tempfile.mkdtemp(prefix="scooter-numba-"))
     atexit.register(shutil.rmtree, folder, ignore_errors=True)
     path = folder / f"{MODULE_PREFIX}{key[:24]}.py"
-    path.write_text(module_text(model, key))
+    path.write_text(module_text(model, key, native))
     return path
 
 
@@ -1054,16 +1057,22 @@ class NumbaBackend(Backend):
     model : DerivedModel
     progress : bool
         Print what is generated and compiled (to stderr).
+    native : bool, optional
+        Compile the generated pieces straight to LLVM (:mod:`~scooter.backends.native`)
+        or, with False, with numba like the kernels; default: :func:`native_requested`.
+        The attribute ``native`` says which was done (a piece the translator does
+        not know makes it False).
     """
 
     name = "numba"
 
-    def __init__(self, model, progress: bool = True):
+    def __init__(self, model, progress: bool = True, native=None):
         super().__init__(model)
         start = time.perf_counter()
         self._say = _say_factory(progress, start)
-        self._key = module_key(model)
-        self.module_path = generated_module_path(model)
+        self._native_wanted = native_requested(native)
+        self._key = module_key(model, self._native_wanted)
+        self.module_path = generated_module_path(model, self._native_wanted)
         self._mod = self._load_module(model)
         self._load_native()
         self._point_names = list(model.points)
@@ -1093,7 +1102,7 @@ class NumbaBackend(Backend):
         _register_locator()
         problem = None
         try:
-            ensure_module_file(model, path, self._key, self._say)
+            ensure_module_file(model, path, self._key, self._say, self._native_wanted)
         except OSError as exc:
             problem = f"cannot write {path} ({exc.strerror or type(exc).__name__})"
         if problem is None and _writable(path.parent) and (
@@ -1116,13 +1125,13 @@ class NumbaBackend(Backend):
         print(f"scooter: {problem}: compiling in a temporary folder; nothing will be cached",
               file=sys.stderr)
         self._cache_mode = "temporary"
-        self.module_path = path = _temporary_module(model, self._key)
+        self.module_path = path = _temporary_module(model, self._key, self._native_wanted)
         return _import_path(path, name)
 
     def native_path(self) -> Path:
         """The cached machine code of the native pieces, for this processor."""
         return self.module_path.with_name(
-            f"{self.module_path.stem}.native-{native.host_tag()}.bin")
+            f"{self.module_path.stem}.native-{_native.host_tag()}.bin")
 
     def _load_native(self):
         """Publish the machine code of the native pieces (cached or compiled now).
@@ -1133,7 +1142,7 @@ class NumbaBackend(Backend):
         if not self.native:
             return
         symbols = [native_symbol(self._key, name) for name in NATIVE_PIECES]
-        if all(native.published(s) for s in symbols):
+        if all(_native.published(s) for s in symbols):
             return
         t0 = time.perf_counter()
 
@@ -1144,7 +1153,7 @@ class NumbaBackend(Backend):
                 ir = native_module_ir(self.module_path.read_text(), self._key)[0]
             return ir
 
-        _addresses, loaded = native.load_or_build(
+        _addresses, loaded = _native.load_or_build(
             self.native_path(), build, symbols, say=self._say,
             write=self._cache_mode != "read-only")
         self._say(f"{'loaded' if loaded else 'compiled'} the native pieces in "
@@ -1168,7 +1177,7 @@ class NumbaBackend(Backend):
         _module, signatures = native_module_ir(text, self._key)
         args, returns_bool, _written = signatures[name]
         shapes = piece_shapes(_sizes(ast.parse(text)))
-        return native.python_callable(native_symbol(self._key, name),
+        return _native.python_callable(native_symbol(self._key, name),
                                       [f"{a}[]" if a in shapes else a for a in args],
                                       returns_bool)
 
