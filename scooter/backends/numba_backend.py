@@ -1074,13 +1074,20 @@ class NumbaBackend(Backend):
         self._key = module_key(model, self._native_wanted)
         self.module_path = generated_module_path(model, self._native_wanted)
         self._mod = self._load_module(model)
+        t_module = time.perf_counter()
         self._load_native()
+        t_native = time.perf_counter()
         self._point_names = list(model.points)
         self._compile_entry_points()
         self._tls = threading.local()
         self._n2 = 2 * self.n
         self._evaluate = self._mod.evaluate
         self.build_seconds = time.perf_counter() - start
+        #: Where the build went (s): the module (generated, or read) and imported; the
+        #: native pieces (compiled, or loaded); the numba entry points (compiled, or
+        #: loaded). ``make bench`` reports them for the cold and the warm start.
+        self.build_phases = {"module_s": t_module - start, "native_s": t_native - t_module,
+                             "numba_s": start + self.build_seconds - t_native}
         self._say(f"ready in {self.build_seconds:.1f} s")
 
     # -- building --------------------------------------------------------------------------
