@@ -744,7 +744,7 @@ _IR_MEMO: dict = {}
 def _native_pieces(pieces, key):
     """``(wrappers, texts)``: numba wrappers that call the native pieces, and the pieces' text.
 
-    Raises :class:`~scooter.backends._native.Unsupported` when a piece cannot be translated.
+    Raises :class:`~scooter.backends.native.Unsupported` when a piece cannot be translated.
     """
     tree = ast.parse(pieces)
     lines = pieces.split("\n")
