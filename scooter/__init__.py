@@ -15,7 +15,7 @@ prints which module imports which, read from the code::
                  stability/  complex_step  steady_running  reduced  linearisation
                  modes  benchmark  tracking  pencil  nonlinear
                      |
-    2 backends/  base  lambdify_backend  numba_backend  codegen  integration
+    2 backends/  base  lambdify_backend  numba_backend  codegen  native  integration
                      |
     1 models/    parameters  model  bicycle  disc  initial  scenarios  catalog
                      |
@@ -23,8 +23,9 @@ prints which module imports which, read from the code::
                  atomic  errors
 
 The arrows point down: ``analysis.simulate`` uses ``backends`` and
-``models.model``; the numba backend uses ``codegen``, ``integration`` and
-``toolkit.cache``, and knows only a ``DerivedModel``. This file and
+``models.model``; the numba backend uses ``codegen``, ``native`` (its pieces
+straight to LLVM), ``integration`` and ``toolkit.cache``, and knows only a
+``DerivedModel``. This file and
 ``__main__`` (``python -m scooter``) are faces.
 
 Quick start::

@@ -20,9 +20,19 @@ For each backend, in one run:
     generate and compile (or lambdify), first right-hand side;
 ``warm_start_s``
     a fresh process with that cache folder filled: import, load the caches,
-    first right-hand side.
+    first right-hand side;
+``cold_phases``, ``warm_phases``
+    where those seconds went (:func:`start_phases`), book chapter 10, *Where
+    the cold start goes*.
 
-``ratios`` are lambdify / numba (how many times faster numba is). The
+``numba-pieces`` is the numba backend with its generated pieces compiled by
+numba instead of straight to LLVM (``NumbaBackend(model, native=False)``,
+``SCOOTER_NATIVE=0`` for the start-up processes): the cold start before
+:mod:`scooter.backends.native`, measured in the same run. It is measured by
+default and can be named in ``--backends`` like a backend.
+
+``ratios`` are lambdify / numba (how many times faster numba is), and
+``native_ratios`` numba-pieces / numba. The
 JSON file holds ``{"machine": {...}, "backends": {NAME: {...}}, "ratios": {...},
 "measured": "YYYY-MM-DD HH:MM UTC", "command": "python -m scooter bench ..."}``.
 
@@ -46,7 +56,25 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["add_arguments", "run", "benchmark", "machine_info", "start_time"]
+__all__ = ["add_arguments", "run", "benchmark", "machine_info", "start_time", "start_phases",
+           "VARIANTS",
+           "bench_names"]
+
+#: Rows of the benchmark that are a registered backend built with options:
+#: ``name: (backend, options, environment of the start-up processes)``.
+VARIANTS = {"numba-pieces": ("numba", {"native": False}, {"SCOOTER_NATIVE": "0"})}
+
+
+def bench_names() -> list:
+    """What ``bench`` measures by default: every registered backend and the variants."""
+    from ..backends import available_backends
+    names = available_backends()
+    return names + [v for v, (base, _o, _e) in VARIANTS.items() if base in names]
+
+
+def _variant(name):
+    """``(backend, options, env)`` of a benchmark row."""
+    return VARIANTS.get(name, (name, {}, {}))
 
 SCENARIO = "constant-speed"
 CONTROLLED_SCENARIO = "rider-roll"
@@ -61,12 +89,19 @@ from scooter.models.initial import scooter_initial_state
 from scooter.models.model import scooter_model
 from scooter.models.parameters import Parameters
 from scooter.models.scenarios import get_scenario
+t1 = time.perf_counter()
 model = scooter_model()
+t2 = time.perf_counter()
 be = get_backend({name!r}, model)
+t3 = time.perf_counter()
 sc, params = get_scenario({scenario!r}), Parameters()
 q0, qd0 = scooter_initial_state(be, params, sc.speed, sc.inputs(0.0))
 dy = be.rhs(0.0, np.concatenate([q0, qd0]), params.vector(), sc.inputs(0.0))
-print(json.dumps({{"seconds": time.perf_counter() - t0, "finite": bool(np.isfinite(dy).all())}}))
+t4 = time.perf_counter()
+phases = {{"import_s": t1 - t0, "derive_s": t2 - t1, "backend_s": t3 - t2,
+          **getattr(be, "build_phases", {{}}), "first_rhs_s": t4 - t3}}
+print(json.dumps({{"seconds": t4 - t0, "finite": bool(np.isfinite(dy).all()),
+                  "phases": phases}}))
 """
 
 
@@ -74,7 +109,7 @@ def add_arguments(parser):
     """Options of ``python -m scooter bench``."""
     parser.add_argument("--json", default=None, metavar="FILE", help="also write the results here")
     parser.add_argument("--backends", default=None, metavar="NAMES",
-                        help="comma-separated backends (default: all registered)")
+                        help="comma-separated backends (default: all registered, and numba-pieces)")
     parser.add_argument("--calls", type=int, default=2000,
                         help="right-hand-side calls to time (median), default 2000")
     parser.add_argument("--t-end", type=float, default=None,
@@ -110,13 +145,28 @@ def machine_info() -> dict:
             "numba": numba.__version__}
 
 
-def start_time(name, cache_dir=None, quiet=False, timeout=900) -> float:
+def start_time(name, cache_dir=None, quiet=False, timeout=900, env=None) -> float:
     """Seconds from the start of a fresh process to its first right-hand side.
 
-    ``cache_dir`` becomes ``SCOOTER_CACHE_DIR`` of that process (empty: a cold
-    start; filled: a warm one). The child's progress goes to stderr.
+    See :func:`start_phases` for where they go.
     """
-    env = dict(os.environ)
+    return start_phases(name, cache_dir, quiet, timeout, env)[0]
+
+
+def start_phases(name, cache_dir=None, quiet=False, timeout=900, env=None):
+    """``(seconds, phases)`` of a fresh process up to its first right-hand side.
+
+    ``phases`` (s): ``import_s`` (numpy and the package), ``derive_s`` (the
+    model, derived or read from the cache), ``backend_s`` (building the backend;
+    for numba split into ``module_s``, ``native_s`` and ``numba_s``, see
+    :class:`~scooter.backends.numba_backend.NumbaBackend`) and ``first_rhs_s``
+    (the initial state and one right-hand side).
+
+    ``cache_dir`` becomes ``SCOOTER_CACHE_DIR`` of that process (empty: a cold
+    start; filled: a warm one). The child's progress goes to stderr. ``env``
+    adds variables to the child's environment.
+    """
+    env = dict(os.environ, **(env or {}))
     if cache_dir is not None:
         env["SCOOTER_CACHE_DIR"] = str(cache_dir)
     code = _START_CODE.format(name=name, scenario=SCENARIO)
@@ -129,7 +179,7 @@ def start_time(name, cache_dir=None, quiet=False, timeout=900) -> float:
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     if not out["finite"]:
         raise RuntimeError(f"backend {name!r}: the first right-hand side is not finite")
-    return float(out["seconds"])
+    return float(out["seconds"]), {k: float(v) for k, v in out.get("phases", {}).items()}
 
 
 def _rhs_us(be, calls):
@@ -172,22 +222,24 @@ def benchmark(names, calls=2000, t_end=None, cold_start=True, starts=True, say=p
     results = {}
     for name in names:
         say(f"[bench] {name}: building the backend (warm caches)")
+        base, options, _env = _variant(name)
         with contextlib.redirect_stderr(io.StringIO()) if quiet else contextlib.nullcontext():
-            be = get_backend(name, model)
+            be = get_backend(base, model, **options)
         say(f"[bench] {name}: timing {calls} right-hand sides")
         rhs_us = _rhs_us(be, calls)
         say(f"[bench] {name}: {rhs_us:.2f} us per right-hand side; running {SCENARIO}")
-        res = simulate(SCENARIO, backend=name, model=model, t_end=t_end, progress=False)
+        res = simulate(SCENARIO, backend=be, model=model, t_end=t_end, progress=False)
         meta = res.meta
         results[name] = {
             "rhs_us": rhs_us, "run_s": meta["wall_time_s"], "n_rhs": meta["n_rhs"],
             "n_steps": meta["n_steps"], "integration_s": meta["integration_time_s"],
             "us_per_step": 1e6 * meta["integration_time_s"] / max(meta["n_steps"], 1),
             "integrator": meta["integrator"], "cold_start_s": None, "warm_start_s": None,
+            "cold_phases": None, "warm_phases": None,
         }
         say(f"[bench] {name}: {meta['wall_time_s']:.3f} s for {res.t[-1]:g} s simulated "
             f"({meta['n_steps']} steps, {meta['n_rhs']} right-hand sides)")
-        res = simulate(controlled, controller=controller, backend=name, model=model,
+        res = simulate(controlled, controller=controller, backend=be, model=model,
                        progress=False)
         if res.fell:
             raise RuntimeError(f"backend {name!r}: the controlled {CONTROLLED_SCENARIO} run "
@@ -199,13 +251,16 @@ def benchmark(names, calls=2000, t_end=None, cold_start=True, starts=True, say=p
     if starts:
         for name in names:
             folder = Path(tempfile.mkdtemp(prefix="scooter-bench-")) if cold_start else None
+            base, _options, env = _variant(name)
             try:
                 if cold_start:
                     say(f"[bench] {name}: cold start in a fresh process (empty cache {folder})")
-                    results[name]["cold_start_s"] = start_time(name, folder, quiet=quiet)
+                    results[name]["cold_start_s"], results[name]["cold_phases"] = start_phases(
+                        base, folder, quiet=quiet, env=env)
                     say(f"[bench] {name}: cold start {results[name]['cold_start_s']:.1f} s")
                 say(f"[bench] {name}: warm start in a fresh process")
-                results[name]["warm_start_s"] = start_time(name, folder, quiet=quiet)
+                results[name]["warm_start_s"], results[name]["warm_phases"] = start_phases(
+                    base, folder, quiet=quiet, env=env)
                 say(f"[bench] {name}: warm start {results[name]['warm_start_s']:.2f} s")
             finally:
                 if folder is not None:
@@ -219,12 +274,19 @@ def benchmark(names, calls=2000, t_end=None, cold_start=True, starts=True, say=p
             ratios["cold_start"] = a["cold_start_s"] / b["cold_start_s"]
         if a["warm_start_s"] and b["warm_start_s"]:
             ratios["warm_start"] = a["warm_start_s"] / b["warm_start_s"]
+    native_ratios = {}
+    if "numba-pieces" in results and "numba" in results:
+        a, b = results["numba-pieces"], results["numba"]
+        native_ratios = {"rhs": a["rhs_us"] / b["rhs_us"], "run": a["run_s"] / b["run_s"]}
+        for k in ("cold_start", "warm_start"):
+            if a[k + "_s"] and b[k + "_s"]:
+                native_ratios[k] = a[k + "_s"] / b[k + "_s"]
     try:
         machine["load_average_at_end"] = [round(x, 2) for x in os.getloadavg()]
     except (OSError, AttributeError):
         pass
     return {"machine": machine, "scenario": SCENARIO, "calls": calls, "backends": results,
-            "ratios": ratios, "measured": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+            "ratios": ratios, "native_ratios": native_ratios, "measured": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
 
 
 def format_table(data) -> str:
@@ -233,11 +295,11 @@ def format_table(data) -> str:
         width = int(spec.split(".")[0])
         return "-".rjust(width) if v is None else format(v, spec)
 
-    head = (f"{'backend':<10} {'rhs_us':>9} {'run_s':>8} {'n_steps':>8} {'n_rhs':>7} "
+    head = (f"{'backend':<12} {'rhs_us':>9} {'run_s':>8} {'n_steps':>8} {'n_rhs':>7} "
             f"{'us/step':>9} {'cold_s':>7} {'warm_s':>7} {'ctrl_s':>7}")
     lines = [head, "-" * len(head)]
     for name, r in data["backends"].items():
-        lines.append(f"{name:<10} {fmt(r['rhs_us'], '9.2f')} {fmt(r['run_s'], '8.3f')} "
+        lines.append(f"{name:<12} {fmt(r['rhs_us'], '9.2f')} {fmt(r['run_s'], '8.3f')} "
                      f"{r['n_steps']:>8} {r['n_rhs']:>7} {fmt(r['us_per_step'], '9.1f')} "
                      f"{fmt(r['cold_start_s'], '7.1f')} {fmt(r['warm_start_s'], '7.2f')} "
                      f"{fmt(r.get('controlled_run_s'), '7.3f')}")
@@ -245,6 +307,10 @@ def format_table(data) -> str:
     if rat:
         parts = [f"{k.replace('_', ' ')} {v:.1f}x" for k, v in rat.items()]
         lines.append("numba speed-up (lambdify / numba): " + ", ".join(parts))
+    rat = data.get("native_ratios")
+    if rat:
+        parts = [f"{k.replace('_', ' ')} {v:.2f}x" for k, v in rat.items()]
+        lines.append("pieces straight to LLVM (numba-pieces / numba): " + ", ".join(parts))
     m = data["machine"]
     lines.append(f"machine: {m['cpu']}, {m['cores']} cores, load average {m['load_average_at_start']}"
                  f" at start; python {m['python']}, numba {m['numba']}")
@@ -269,14 +335,14 @@ def _command_line(args) -> str:
 
 def run(args) -> int:
     """``python -m scooter bench``: measure, print the table, optionally write JSON."""
-    from ..backends import available_backends
     from .cli import UsageError
-    names = available_backends() if not args.backends else [
+    known = bench_names()
+    names = known if not args.backends else [
         s.strip() for s in args.backends.split(",") if s.strip()]
-    unknown = [n for n in names if n not in available_backends()]
+    unknown = [n for n in names if n not in known]
     if unknown or not names:
         raise UsageError(f"unknown backend(s) {', '.join(unknown) or '(none given)'}; "
-                         f"available backends: {', '.join(available_backends())}")
+                         f"available: {', '.join(known)}")
     if len(set(names)) != len(names):
         raise UsageError("--backends lists a backend twice")
     if args.calls < 1:
