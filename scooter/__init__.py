@@ -36,6 +36,15 @@ Quick start::
 """
 __version__ = "0.1.0"
 
+import os as _os  # noqa: E402
+
+# sympy keeps the results of its operations in LRU caches of SYMPY_CACHE_SIZE entries
+# (1000 by default), sized when sympy is first imported. The scooter's derivation
+# differentiates the same large subexpressions again and again; with 50 000 entries
+# it takes 3.2 s instead of 4.7 s, for about 3 MB more memory (book chapter 10, *Where
+# the cold start goes*). A value the user sets wins; so does an earlier import of sympy.
+_os.environ.setdefault("SYMPY_CACHE_SIZE", "50000")
+
 #: The layer of each sub-package, bottom up (see above); a module's layer is its
 #: sub-package's. ``tests/test_layers.py`` and ``python -m scooter layers`` read it.
 LAYERS = {"toolkit": 0, "models": 1, "backends": 2, "analysis": 3, "faces": 4}

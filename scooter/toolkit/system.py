@@ -239,7 +239,10 @@ class MultibodySystem:
             if extra:
                 raise ValueError(f"constraint {c.name} uses undeclared symbols {sorted(map(str, extra))}")
             if isinstance(c, NonholonomicConstraint):
-                if any(sp.diff(c.expr, u, 2) != 0 for u in self.qd):
+                # linear (affine) in the speeds: no speed left in any first derivative; these
+                # are the entries of B, which the derivation then finds in sympy's cache
+                speeds = set(self.qd)
+                if any(sp.diff(c.expr, u).free_symbols & speeds for u in self.qd):
                     raise ValueError(f"nonholonomic constraint {c.name} is not linear in the speeds")
         names = [c.name for c in self.holonomic + self.nonholonomic]
         if len(set(names)) != len(names):
