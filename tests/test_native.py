@@ -217,3 +217,48 @@ def test_native_and_numba_pieces_agree_on_the_rolling_disc():
         a, b = fast.rhs(0.2, y, p, u), slow.rhs(0.2, y, p, u)
         assert np.array_equal(a, b), np.max(np.abs(a - b))
     assert fast.native_path().exists() and "native-" in fast.native_path().name
+
+
+@pytest.mark.parametrize("helper, message", [
+    ("import sys; sys.exit(3)", "the second process failed (3)"),
+    ("import time; time.sleep(60)", "the second process failed (timed out)"),
+])
+def test_a_second_process_that_fails_or_hangs_leaves_the_work_to_the_first(
+        helper, message, monkeypatch, tmp_path, capsys):
+    """The integrator is compiled by a second process; if it fails, the backend does it."""
+    import subprocess
+    import sys
+    from scooter.models.disc import rolling_disc_model
+    model = rolling_disc_model()
+    monkeypatch.setenv("SCOOTER_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("SCOOTER_PARALLEL_COMPILE", "1")
+    monkeypatch.setattr(nb, "_SECOND_PROCESS_TIMEOUT", 2)
+    started = []
+
+    def second(path, key, entry):
+        started.append(entry)
+        return subprocess.Popen([sys.executable, "-c", helper])
+
+    monkeypatch.setattr(nb, "_second_process", second)
+    monkeypatch.setattr(nb.os, "cpu_count", lambda: 2)
+    for name in [m for m in sys.modules if m.startswith(nb.MODULE_PREFIX)]:
+        monkeypatch.delitem(sys.modules, name)     # a fresh module: nothing compiled yet
+    be = nb.NumbaBackend(model, progress=True, native=True)
+    err = capsys.readouterr().err
+    assert started == ["dopri5"] and message in err
+    assert "compiled dopri5" in err                          # compiled here instead
+    y = np.zeros(2 * be.n)
+    y[[str(s) for s in model.q].index("z")] = 0.3
+    assert np.isfinite(be.rhs(0.0, y, np.array(model.data.parameter_values, float),
+                              np.zeros(len(model.inputs)))).all()
+    assert not nb.unverified_compiled(be.module_path)    # and the manifest records it
+
+
+def test_no_second_process_when_switched_off_or_cached(monkeypatch, tmp_path):
+    monkeypatch.setenv("SCOOTER_PARALLEL_COMPILE", "0")
+    assert not nb._parallel_compile()
+    monkeypatch.setenv("SCOOTER_PARALLEL_COMPILE", "1")
+    monkeypatch.setattr(nb.os, "cpu_count", lambda: 1)
+    assert not nb._parallel_compile()
+    monkeypatch.setattr(nb.os, "cpu_count", lambda: 2)
+    assert nb._parallel_compile()

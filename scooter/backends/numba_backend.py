@@ -40,6 +40,7 @@ import json
 import math
 import os
 import shutil
+import subprocess
 import sys
 import threading
 import time
@@ -1035,6 +1036,84 @@ def _temporary_module(model, key, native=None) -> Path:
     return path
 
 
+def entry_calls(mod) -> dict:
+    """``{name: call}``: a call of each entry point of the generated module ``mod``
+    with arguments of the types used at run time, which makes numba compile it (or
+    load it from its cache)."""
+    n, m = mod.N, mod.M
+    q, y = np.zeros(n), np.zeros(2 * n)
+    p, u = np.ones(mod.NP), np.zeros(mod.NU)
+    k, npoints = mod.NBODIES, mod.NPOINTS
+    spec = np.array([0.0, -1.0, -1.0, 0.0, 0.0])
+    RK = _rk45_tables()
+    bufs = {}
+
+    def buf():
+        if "buf" not in bufs:
+            bufs["buf"] = np.zeros(mod.buffer_size())
+        return bufs["buf"]
+
+    return {
+        "buffer_size": lambda: mod.buffer_size(),
+        "workspace": lambda: mod.workspace(buf()),
+        "evaluate": lambda: mod.evaluate(0.0, y, p, u, 50.0, 50.0, buf(), 2, y.copy()),
+        "inputs_at": lambda: mod.inputs_at(0.0, y, spec, u.copy()),
+        "outputs": lambda: mod.outputs(q, p, np.zeros((k, 3)), np.zeros((k, 3, 3)),
+                                       np.zeros((npoints, 3)), np.zeros(1)),
+        "dopri5": lambda: mod.dopri5(
+            1, 0.0, 0.0, y.copy(), y.copy(), np.zeros(m), np.zeros(5), np.zeros(5, np.int64),
+            p, spec, 50.0, 50.0, 1e-3, 1e-6, 1.0, 1.0, -np.ones(5), np.zeros(1), np.zeros(2),
+            np.zeros((2, 2 * n)), np.ones(3), *RK, buf()),
+    }
+
+
+#: Seconds the backend waits for the second compiling process before compiling itself.
+_SECOND_PROCESS_TIMEOUT = 900
+
+
+def _parallel_compile() -> bool:
+    """Whether a second process may compile the integrator: two cores or more, and not
+    switched off with ``SCOOTER_PARALLEL_COMPILE=0``."""
+    if os.environ.get("SCOOTER_PARALLEL_COMPILE", "1").strip().lower() in ("0", "no", "off",
+                                                                          "false"):
+        return False
+    return (os.cpu_count() or 1) >= 2 and bool(sys.executable)
+
+
+def _second_process(path: Path, key: str, entry: str):
+    """Start ``python -c`` compiling ``entry`` of the module at ``path`` into numba's cache.
+
+    The process shares the cache folder; numba writes its files under temporary names
+    and renames them, so the two processes never see half a file. Returns the
+    ``Popen`` object, or None if it cannot be started.
+    """
+    root = str(Path(__file__).resolve().parents[2])
+    code = ("import sys\n"
+            f"sys.path.insert(0, {root!r})\n"
+            "from scooter.backends.numba_backend import compile_in_this_process\n"
+            f"sys.exit(compile_in_this_process({str(path)!r}, {key!r}, {entry!r}))\n")
+    try:
+        return subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except OSError:
+        return None
+
+
+def compile_in_this_process(path, key, entry) -> int:
+    """The second process's work (:func:`_second_process`): load the generated module at
+    ``path`` and its native pieces, and compile ``entry`` into numba's cache; 0 if done."""
+    path = Path(path)
+    _register_locator()
+    mod = _import_path(path, path.stem)
+    if getattr(mod, "NATIVE", False):
+        symbols = [native_symbol(key, name) for name in NATIVE_PIECES]
+        binary = path.with_name(f"{path.stem}.native-{_native.host_tag()}.bin")
+        _native.load_or_build(binary, lambda: native_module_ir(path.read_text(), key)[0],
+                              symbols, write=False)
+    entry_calls(mod)[entry]()
+    return 0
+
+
 class _Workspace:
     """One thread's scratch arrays: the flat buffer and its views, and the output arrays."""
 
@@ -1189,66 +1268,34 @@ class NumbaBackend(Backend):
                                       returns_bool)
 
     def _compile_entry_points(self):
-        """Compile (or load from numba's cache) each entry point, with progress messages."""
+        """Compile (or load from numba's cache) each entry point, with progress messages.
+
+        With a writable cache and two or more cores, the integrator ``dopri5`` (the
+        longest compilation now that the pieces are native) is compiled by a second
+        process at the same time (:func:`_second_process`); this one then loads it
+        from the cache. If that process fails, this one compiles it.
+        """
         mod = self._mod
-        n, m = self.n, self.m
-        q = np.zeros(n)
-        p = np.ones(len(self.model.parameters))
-        u = np.zeros(len(self.model.inputs))
-        y = np.zeros(2 * n)
-        k = len(self.model.body_names)
-        spec = np.array([0.0, -1.0, -1.0, 0.0, 0.0])
-        RK = _rk45_tables()
-        bufs = {}
-
-        def buf():
-            if "buf" not in bufs:
-                bufs["buf"] = np.zeros(mod.buffer_size())
-            return bufs["buf"]
-
-        calls = {
-            "buffer_size": lambda: mod.buffer_size(),
-            "workspace": lambda: mod.workspace(buf()),
-            "evaluate": lambda: mod.evaluate(0.0, y, p, u, 50.0, 50.0, buf(), 2, y.copy()),
-            "inputs_at": lambda: mod.inputs_at(0.0, y, spec, u.copy()),
-            "outputs": lambda: mod.outputs(q, p, np.zeros((k, 3)), np.zeros((k, 3, 3)),
-                                           np.zeros((len(self._point_names), 3)), np.zeros(1)),
-            "dopri5": lambda: mod.dopri5(
-                1, 0.0, 0.0, y.copy(), y.copy(), np.zeros(m), np.zeros(5), np.zeros(5, np.int64),
-                p, spec, 50.0, 50.0, 1e-3, 1e-6, 1.0, 1.0, -np.ones(5), np.zeros(1), np.zeros(2),
-                np.zeros((2, 2 * n)), np.ones(3), *RK, buf()),
-        }
+        calls = entry_calls(mod)
+        helper = None
+        if (self._cache_mode == "writable" and not mod.dopri5.signatures
+                and _parallel_compile() and not any(
+                (self.module_path.parent / "__pycache__").glob(
+                    f"{self.module_path.stem}.dopri5-*.nbi"))):
+            helper = _second_process(self.module_path, self._key, "dopri5")
+            if helper is not None:
+                self._say("compiling dopri5 in a second process meanwhile")
         t_all = time.perf_counter()
         loaded = 0
-        for i, (name, call) in enumerate(calls.items(), 1):
-            dispatcher = getattr(mod, name)
-            if dispatcher.signatures:
-                continue
-            t0 = time.perf_counter()
-            cached = any((self.module_path.parent / "__pycache__").glob(
-                f"{self.module_path.stem}.{name}-*.nbi"))
-            if not cached:
-                hint = " (the generated pieces: the longest step)" if name == "evaluate" else ""
-                self._say(f"[{i}/{len(calls)}] compiling {name}{hint} ...")
-            try:
-                call()
-            except Exception as exc:  # an unreadable numba cache: drop it and compile anew
-                if dispatcher.signatures:
-                    raise
-                print(f"scooter: numba cache of {name} is unreadable ({type(exc).__name__}); "
-                      "recompiling it", file=sys.stderr)
-                _drop_compiled(self.module_path, name)
-                try:
-                    call()
-                except Exception:  # a function it calls is unreadable too: drop them all
-                    shutil.rmtree(self.module_path.parent / "__pycache__", ignore_errors=True)
-                    call()
-            if dispatcher.stats.cache_hits:
-                loaded += 1
-            else:
-                self._say(f"[{i}/{len(calls)}] compiled {name} in {time.perf_counter() - t0:.1f} s")
-                if cached:
-                    self._say("  (its cached machine code was stale or for another processor)")
+        try:
+            for i, (name, call) in enumerate(calls.items(), 1):
+                if helper is not None and name == "dopri5":
+                    helper = self._wait_for(helper, i, len(calls))
+                loaded += self._compile_one(mod, name, call, i, len(calls))
+        finally:
+            if helper is not None and helper.poll() is None:
+                helper.kill()
+                helper.wait()
         for name in calls:  # from now on a call with other types raises TypeError
             getattr(mod, name).disable_compile()
         if self._cache_mode == "writable":  # all compiled or loaded: bless what is on disk
@@ -1256,6 +1303,54 @@ class NumbaBackend(Backend):
         if loaded:
             self._say(f"loaded {loaded} compiled functions from the cache in "
                       f"{time.perf_counter() - t_all:.1f} s")
+
+    def _wait_for(self, helper, i, total):
+        """Wait for the second process; None when it compiled its entry point."""
+        t0 = time.perf_counter()
+        self._say(f"[{i}/{total}] waiting for the second process (dopri5) ...")
+        try:
+            code = helper.wait(timeout=_SECOND_PROCESS_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            helper.kill()
+            helper.wait()
+            code = "timed out"
+        if code != 0:
+            self._say(f"[{i}/{total}] the second process failed ({code}): compiling dopri5 here")
+        else:
+            self._say(f"[{i}/{total}] the second process compiled dopri5 "
+                      f"(waited {time.perf_counter() - t0:.1f} s)")
+        return None
+
+    def _compile_one(self, mod, name, call, i, total):
+        """Compile or load one entry point; 1 if it came from the cache."""
+        dispatcher = getattr(mod, name)
+        if dispatcher.signatures:
+            return 0
+        t0 = time.perf_counter()
+        cached = any((self.module_path.parent / "__pycache__").glob(
+            f"{self.module_path.stem}.{name}-*.nbi"))
+        if not cached:
+            hint = " (the generated pieces: the longest step)" if name == "evaluate" else ""
+            self._say(f"[{i}/{total}] compiling {name}{hint} ...")
+        try:
+            call()
+        except Exception as exc:  # an unreadable numba cache: drop it and compile anew
+            if dispatcher.signatures:
+                raise
+            print(f"scooter: numba cache of {name} is unreadable ({type(exc).__name__}); "
+                  "recompiling it", file=sys.stderr)
+            _drop_compiled(self.module_path, name)
+            try:
+                call()
+            except Exception:  # a function it calls is unreadable too: drop them all
+                shutil.rmtree(self.module_path.parent / "__pycache__", ignore_errors=True)
+                call()
+        if dispatcher.stats.cache_hits:
+            return 1
+        self._say(f"[{i}/{total}] compiled {name} in {time.perf_counter() - t0:.1f} s")
+        if cached:
+            self._say("  (its cached machine code was stale or for another processor)")
+        return 0
 
     def _ws(self):
         """This thread's workspace (made on its first use): threads never share scratch."""
