@@ -5,6 +5,7 @@ import pytest
 from scooter import backends
 from scooter.backends import available_backends, get_backend, register_backend
 from scooter.backends.lambdify_backend import LambdifyBackend
+from scooter.models.model import scooter_model
 from scooter.analysis.simulate import simulate
 
 
@@ -39,7 +40,7 @@ def test_register_a_backend_without_editing_the_package(monkeypatch):
         register_backend("counting", Counting)
     result = simulate("constant-speed", backend="counting", t_end=0.05, progress=False,
                       integrator="scipy")
-    be = get_backend("counting")
+    be = get_backend("counting", scooter_model(progress=False))
     assert be.calls >= result.meta["n_rhs"] > 0
     reference = simulate("constant-speed", backend="lambdify", t_end=0.05, progress=False,
                          integrator="scipy")

@@ -42,13 +42,10 @@ def test_the_graph_sees_every_kind_of_import():
 
 
 def test_the_generic_layers_name_no_vehicle():
-    """Code generation, backends and the stepping loop know a DerivedModel only.
-
-    The registry ``scooter.backends`` may build the default model (the scooter)
-    when none is given; its modules may not import a model at all.
-    """
-    generic = [m for m in GRAPH if m.startswith(("backends.", "toolkit"))]
-    assert "backends.numba_backend" in generic and "toolkit.system" in generic
+    """Code generation, backends and the stepping loop know a DerivedModel only:
+    no module of the backends or the toolkit (the registry included) imports a model."""
+    generic = [m for m in GRAPH if m.startswith(("backends", "toolkit"))]
+    assert {"backends", "backends.numba_backend", "toolkit.system"} <= set(generic)
     for module in generic:
         vehicle = {t for t in GRAPH[module] if t.split(".")[0] not in ("toolkit", "backends")}
         assert vehicle == set(), module

@@ -245,7 +245,8 @@ def test_fresh_process_loads_caches_and_survives_a_corrupt_numba_cache(model, nu
             "from scooter.backends import get_backend\n"
             "from scooter.models.initial import scooter_initial_state\n"
             "from scooter.models.parameters import Parameters\n"
-            "be = get_backend('numba')\n"
+            "from scooter.models.model import scooter_model\n"
+            "be = get_backend('numba', scooter_model())\n"
             "q0, qd0 = scooter_initial_state(be, Parameters(), 5.0, np.zeros(8))\n"
             "dy = be.rhs(0.0, np.concatenate([q0, qd0]), Parameters().vector(), np.zeros(8))\n"
             "print(dy.shape, time.perf_counter() - t0)\n")

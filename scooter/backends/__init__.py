@@ -76,7 +76,10 @@ def _accepts_progress(factory) -> bool:
 
 
 def get_backend(name: str = DEFAULT_BACKEND, model=None, progress=None, **options) -> Backend:
-    """The backend ``name`` for ``model`` (default: the scooter), built once per process.
+    """The backend ``name`` for ``model`` (a ``DerivedModel``), built once per process.
+
+    The backends layer knows no vehicle, so the model is always given, e.g.
+    ``get_backend("numba", scooter.models.model.scooter_model())``.
 
     ``progress`` (print build messages) is passed to factories that accept it; it
     is not part of the identity of the instance, so a quiet and a verbose call
@@ -84,9 +87,10 @@ def get_backend(name: str = DEFAULT_BACKEND, model=None, progress=None, **option
     and the built-in backends keep their scratch per thread.
     """
     factory = _factory(name)
-    if model is None:
-        from ..models.model import scooter_model
-        model = scooter_model(progress=progress is not False)
+    if model is None or not hasattr(model, "key"):
+        raise ValueError(f"get_backend({name!r}, model): model must be a DerivedModel (for "
+                         "the scooter: scooter.models.model.scooter_model()), got "
+                         f"{type(model).__name__}")
     key = (name, model.key, tuple(sorted(options.items())))
     with _BUILD_LOCK:  # threads asking at once share one build
         if key not in _INSTANCES:
