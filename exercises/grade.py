@@ -37,11 +37,20 @@ GRADING_FILES = ("conftest.py", "grade.py")
 
 
 def _write_json(path, data):
+    """Write ``data`` to ``path`` whole or not at all: a temporary file, then a rename.
+
+    A write that fails (a full disk) leaves the old file and no temporary behind.
+    (conftest.py has the same few lines: each file ships on its own in the autograder.)
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(json.dumps(data, indent=2) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def failure_results(message, elapsed=0.0):

@@ -338,3 +338,28 @@ def test_broken_student_file_fails_only_its_exercise(tmp_path):
             assert t["score"] == 0 and "syntax error on line 57" in t["output"], t["output"]
         else:
             assert t["score"] == t["max_score"], t["output"]
+
+
+@pytest.mark.parametrize("filename, function", [("grade.py", "_write_json"),
+                                                ("conftest.py", "write_json_atomically")])
+def test_a_results_write_that_fails_leaves_the_old_file_and_no_temporary(
+        filename, function, tmp_path, monkeypatch):
+    """results.json is replaced whole or not at all, and a failed write leaves no litter."""
+    spec = importlib.util.spec_from_file_location(f"_exercises_{filename[:-3]}_copy",
+                                                  EXERCISES / filename)
+    module = importlib.util.module_from_spec(spec)
+    monkeypatch.syspath_prepend(str(EXERCISES / "graders"))
+    spec.loader.exec_module(module)
+    write = getattr(module, function)
+    target = tmp_path / "results.json"
+    write(target, {"score": 1.0})
+    before = target.read_bytes()
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(module.os, "replace", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        write(target, {"score": 999.0})
+    assert target.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.json"]
