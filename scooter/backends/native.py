@@ -78,7 +78,6 @@ class _Function:
                 value.add_attribute("noalias")
             self.env[a] = value
         self.builder = ir.IRBuilder(self.fn.append_basic_block("entry"))
-        self.refused = None
         self.statements(fdef.body)
         if not self.builder.block.is_terminated:
             if self.returns_bool:

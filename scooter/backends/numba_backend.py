@@ -725,6 +725,19 @@ def native_symbol(key, name) -> str:
     return f"scooter_{key[:24]}_{name}"
 
 
+def native_binary_path(module_path) -> Path:
+    """The cached machine code of the native pieces of the module at ``module_path``,
+    for this processor."""
+    module_path = Path(module_path)
+    return module_path.with_name(f"{module_path.stem}.native-{_native.host_tag()}.bin")
+
+
+def _arg_kinds(args, shapes) -> list:
+    """The argument list of :func:`~scooter.backends.native.native_function`: ``"x[]"``
+    for an array argument, ``"x"`` for a float."""
+    return [f"{a}[]" if a in shapes else a for a in args]
+
+
 def native_module_ir(text, key):
     """LLVM IR of the ``_text_`` pieces of a generated module's text, and their signatures."""
     tree = ast.parse(text)
@@ -749,21 +762,20 @@ def _native_pieces(pieces, key):
     """
     tree = ast.parse(pieces)
     lines = pieces.split("\n")
-    _module, signatures = _native.translate(pieces, piece_shapes(_sizes(tree)),
-                                           native_symbol(key, ""), names=NATIVE_PIECES)
+    shapes = piece_shapes(_sizes(tree))
+    _module, signatures = _native.translate(pieces, shapes, native_symbol(key, ""),
+                                           names=NATIVE_PIECES)
     _IR_MEMO[key] = _module  # used by the backend that loads this text, if it is this process
-    keep, texts, wrappers = [], [], []
-    spans = {node.name: (node.lineno - 1, node.end_lineno) for node in tree.body
+    nodes = {node.name: node for node in tree.body
              if isinstance(node, ast.FunctionDef) and node.name in NATIVE_PIECES}
-    inside = {i for a, b in spans.values() for i in range(a, b)}
+    inside = {i for node in nodes.values() for i in range(node.lineno - 1, node.end_lineno)}
     keep = [line for i, line in enumerate(lines) if i not in inside]
-    for name, (a, b) in spans.items():
-        node = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == name)
-        text = "\n".join(lines[a:b]).replace(f"def {name}(", f"def {_TEXT_PREFIX}{name}(", 1)
-        texts.append(text)
+    texts, wrappers = [], []
+    for name, node in nodes.items():
+        text = "\n".join(lines[node.lineno - 1:node.end_lineno])
+        texts.append(text.replace(f"def {name}(", f"def {_TEXT_PREFIX}{name}(", 1))
         args, returns_bool, written = signatures[name]
-        shapes = piece_shapes(_sizes(tree))
-        kinds = [f"{x}[]" if x in shapes else x for x in args]
+        kinds = _arg_kinds(args, shapes)
         passed = [x if x not in shapes or x in written else f"np.ascontiguousarray({x})"
                   for x in args]
         doc = ast.get_docstring(node) or ""
@@ -1107,8 +1119,8 @@ def compile_in_this_process(path, key, entry) -> int:
     mod = _import_path(path, path.stem)
     if getattr(mod, "NATIVE", False):
         symbols = [native_symbol(key, name) for name in NATIVE_PIECES]
-        binary = path.with_name(f"{path.stem}.native-{_native.host_tag()}.bin")
-        _native.load_or_build(binary, lambda: native_module_ir(path.read_text(), key)[0],
+        _native.load_or_build(native_binary_path(path),
+                              lambda: native_module_ir(path.read_text(), key)[0],
                               symbols, write=False)
     entry_calls(mod)[entry]()
     return 0
@@ -1216,8 +1228,7 @@ class NumbaBackend(Backend):
 
     def native_path(self) -> Path:
         """The cached machine code of the native pieces, for this processor."""
-        return self.module_path.with_name(
-            f"{self.module_path.stem}.native-{_native.host_tag()}.bin")
+        return native_binary_path(self.module_path)
 
     def _load_native(self):
         """Publish the machine code of the native pieces (cached or compiled now).
@@ -1262,9 +1273,8 @@ class NumbaBackend(Backend):
             return namespace[name]
         _module, signatures = native_module_ir(text, self._key)
         args, returns_bool, _written = signatures[name]
-        shapes = piece_shapes(_sizes(ast.parse(text)))
         return _native.python_callable(native_symbol(self._key, name),
-                                      [f"{a}[]" if a in shapes else a for a in args],
+                                      _arg_kinds(args, piece_shapes(_sizes(ast.parse(text)))),
                                       returns_bool)
 
     def _compile_entry_points(self):
