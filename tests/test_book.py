@@ -16,6 +16,55 @@ ROOT = Path(__file__).resolve().parents[1]
 #: stderr when it is started over TCP (as nbclient does); it is not a Sphinx warning.
 HARMLESS = [re.compile(r"\[IPKernelApp\] WARNING \| Kernel is running over TCP without encryption")]
 
+#: The one traceback that is not ours: a kernel that nbclient shuts down after its notebook ran
+#: can find one of its own ZMQ sockets already closed by another of its threads. The kernel's
+#: tornado logger then reports it (ipykernel PR 1518 fixed one such path). It is accepted only
+#: whole: this header, a traceback whose every frame is in zmq, tornado, ipykernel,
+#: jupyter_client or asyncio, and a ZMQError that says the socket is gone.
+KERNEL_SHUTDOWN_HEADER = re.compile(r"ERROR:tornado\.\w+:Uncaught exception in ZMQStream callback")
+KERNEL_SHUTDOWN_ERROR = re.compile(r"zmq\.error\.ZMQError: (Socket operation on non-socket|not a socket)")
+KERNEL_FRAME = re.compile(r'File "[^"]*/(site-packages/(zmq|tornado|ipykernel|jupyter_client)|asyncio)/')
+
+PROBLEM = re.compile(r"WARNING|ERROR|Traceback")
+
+
+def log_blocks(log):
+    """The build log as blocks: a traceback (with the line before it when that line announces
+    it) is one block and ends at its exception line; every other line is a block of its own."""
+    lines = log.splitlines()
+    blocks, i = [], 0
+    while i < len(lines):
+        if lines[i].startswith("Traceback (most recent call last):"):
+            j = i + 1
+            while j < len(lines) and (lines[j].startswith(" ") or not lines[j].strip()):
+                j += 1
+            block = lines[i:j + 1]
+            if blocks and len(blocks[-1]) == 1 and KERNEL_SHUTDOWN_HEADER.search(blocks[-1][0]):
+                block = blocks.pop() + block
+            blocks.append(block)
+            i = j + 1
+        else:
+            blocks.append([lines[i]])
+            i += 1
+    return blocks
+
+
+def is_kernel_shutdown_race(block):
+    """Whether ``block`` is exactly the kernel's shutdown race (see KERNEL_SHUTDOWN_HEADER)."""
+    frames = [line for line in block if line.lstrip().startswith('File "')]
+    return (len(block) >= 4 and KERNEL_SHUTDOWN_HEADER.search(block[0]) is not None
+            and block[1].startswith("Traceback") and KERNEL_SHUTDOWN_ERROR.match(block[-1]) is not None
+            and bool(frames) and all(KERNEL_FRAME.search(f) for f in frames))
+
+
+def log_problems(log):
+    """The blocks of ``log`` that show a warning, an error or a traceback, except the known
+    harmless lines and the kernel's shutdown race."""
+    return [block for block in log_blocks(log)
+            if any(PROBLEM.search(line) for line in block)
+            and not (len(block) == 1 and any(p.search(block[0]) for p in HARMLESS))
+            and not is_kernel_shutdown_race(block)]
+
 
 def toc_files():
     """The source files listed in _toc.yml, in order, without extension."""
@@ -35,12 +84,36 @@ def test_build_succeeds(built_book):
 
 def test_log_has_no_warnings_errors_or_tracebacks(built_book):
     _, log, _ = built_book
-    bad = [
-        line
-        for line in log.splitlines()
-        if re.search(r"WARNING|ERROR|Traceback", line) and not any(p.search(line) for p in HARMLESS)
-    ]
-    assert not bad, "\n".join(bad[:20])
+    bad = log_problems(log)
+    assert not bad, "\n\n".join("\n".join(block[:40]) for block in bad[:10])
+
+
+SITE = "/venv/lib/python3.11/site-packages"
+RACE = f"""ERROR:tornado.general:Uncaught exception in ZMQStream callback
+Traceback (most recent call last):
+  File "{SITE}/zmq/eventloop/zmqstream.py", line 565, in _run_callback
+    f = callback(*args, **kwargs)
+  File "{SITE}/ipykernel/kernelbase.py", line 540, in dispatch_control
+    await self.process_control(msg)
+  File "{SITE}/zmq/sugar/socket.py", line 801, in recv_multipart
+    while self.getsockopt(zmq.RCVMORE):
+          ^^^^^^^^^^^^^^^^^^^^^^^^^^^^
+zmq.error.ZMQError: Socket operation on non-socket"""
+
+
+@pytest.mark.parametrize("log, problems", [
+    ("Running Jupyter-Book\nbuild succeeded.", 0),
+    (f"Executing: book/08\n{RACE}\nbuild succeeded.", 0),           # the kernel's race: accepted
+    (f"{RACE}\n{RACE}", 0),
+    ("WARNING: undefined label: 'fig-x'", 1),                         # a Sphinx warning
+    (RACE.replace("Socket operation on non-socket", "Bad address"), 1),  # another ZMQ error
+    (RACE.replace(f"{SITE}/ipykernel/kernelbase.py", "/book/scooter/backends/native.py"), 1),  # ours
+    (RACE.split("\n", 1)[1], 1),                                     # no header: any traceback
+    (f"{RACE}\nWARNING: image file not readable", 1),                # the race hides nothing after it
+    ("[IPKernelApp] WARNING | Kernel is running over TCP without encryption", 0),
+])
+def test_log_filter_accepts_only_the_kernel_shutdown_race(log, problems):
+    assert len(log_problems(log)) == problems
 
 
 def test_every_toc_page_is_built(built_book):
