@@ -25,12 +25,13 @@ book: $(STAMP)
 
 # `make lab`: JupyterLab on book/, where jupytext opens every chapter (.md) as a notebook by
 # default (.jupyter/labconfig sets the default viewer of Markdown files) and jupyterlab-myst
-# renders its MyST markup (admonitions, roles, equation labels).
+# renders its MyST markup (admonitions, roles, equation labels). LAB_ARGS adds options of
+# jupyter lab (tests/test_lab.py: --no-browser --port=...).
 lab: $(STAMP)
 	JUPYTER_CONFIG_PATH=$(CURDIR)/.jupyter$${JUPYTER_CONFIG_PATH:+:$$JUPYTER_CONFIG_PATH} \
 	$(VENV)/bin/jupyter lab $(if $(filter 0,$(shell id -u)),--allow-root) \
 		--ServerApp.contents_manager_class=jupytext.TextFileContentsManager \
-		--LabApp.default_url=/lab/tree/01_why_escooters.md book
+		--LabApp.default_url=/lab/tree/01_why_escooters.md $(LAB_ARGS) book
 
 bench: $(STAMP)
 	$(PY) -m scooter bench
