@@ -101,6 +101,27 @@ def test_rider_scenarios_show_the_rider_angle(result):
     assert "fell at t = 0.20 s" in fig.get_suptitle()
 
 
+def test_controlled_run_shows_what_it_steers_and_the_torque():
+    from scooter.analysis.simulate import simulate
+    from scooter.models.model import INPUTS
+    run = simulate("constant-speed", t_end=0.3, controller="lqr", roll_rate=0.2,
+                   torque_limit=4.0, progress=False)
+    fig = plotting.summary_figure(run)
+    assert_labelled(fig)
+    axes = visible_axes(fig)
+    labels = [ax.get_ylabel() for ax in axes]
+    assert len(axes) == 10 and "phi2, delta (rad)" in labels
+    torque = axes[labels.index("steer torque T_delta (N m)")]
+    T = torque.lines[0].get_ydata()
+    np.testing.assert_array_equal(T, run.u[:, INPUTS.index("T_delta")])
+    assert np.abs(T).max() == pytest.approx(4.0)          # the kick saturates the limit
+    assert sorted(line.get_ydata()[0] for line in torque.lines[1:]) == [-4.0, 4.0]
+    assert torque.get_xlabel() == plotting.TIME_LABEL
+    lane = dataclasses.replace(run, scenario=get_scenario("lane-change"))
+    assert "y2 (m)" in [ax.get_ylabel() for ax in visible_axes(plotting.summary_figure(lane))]
+    assert len(visible_axes(plotting.summary_figure(dataclasses.replace(run, meta={})))) == 8
+
+
 def test_coordinates_speeds_multipliers_residuals(result):
     fig = plotting.plot_coordinates(result)
     assert_labelled(fig)

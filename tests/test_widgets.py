@@ -5,7 +5,8 @@ import sys
 import pytest
 
 from scooter.models.parameters import Parameters
-from scooter.faces.widgets import PARAMETER_SLIDERS, SETTING_SLIDERS, Explorer, explorer
+from scooter.faces.widgets import (CONTROL_SLIDERS, PARAMETER_SLIDERS, SETTING_SLIDERS, Explorer,
+                                   explorer)
 
 
 @pytest.fixture(scope="module")
@@ -32,8 +33,8 @@ class Spy:
 
 def test_explorer_builds_with_every_control():
     ex = explorer(simulate=Spy(), backends=["lambdify", "numba"])
-    for name in ["scenario", *SETTING_SLIDERS, "alpha", "beta", *PARAMETER_SLIDERS, "backend",
-                 "animate"]:
+    for name in ["scenario", *SETTING_SLIDERS, "controller", *CONTROL_SLIDERS, "alpha", "beta",
+                 *PARAMETER_SLIDERS, "backend", "animate"]:
         assert name in ex.controls
     assert ex.controls["backend"].options == ("lambdify", "numba")
     assert ex.parameters() == Parameters()              # thesis values to start with
@@ -69,7 +70,9 @@ def test_run_calls_simulate_with_exactly_the_widget_values(result):
     assert kw.pop("params") == Parameters(m8=80.0, k4=100e3, d6=5.0, RR=0.1,
                                           **{"lambda": 20.0 * math.pi / 180})
     assert kw == dict(scenario="brake", backend="lambdify", speed=6.5, torque_slope=1.5,
-                      amplitude=0.0, omega=0.0, t_end=0.2, alpha=40.0, beta=60.0, progress=True)
+                      amplitude=0.0, omega=0.0, t_end=0.2, controller="none", gain=None,
+                      torque_limit=None, offset=None, radius=None, roll_rate=0.0, alpha=40.0,
+                      beta=60.0, progress=True)
     assert ex.message.value == ""
     assert ex.progress.value == 100.0
     assert "s wall" in ex.status.value and ex.wall_time is not None
@@ -121,3 +124,80 @@ def test_failure_inside_simulate_is_shown():
     ex = Explorer(simulate=Spy(error=RuntimeError("solver exploded")))
     assert ex.run() is None
     assert "RuntimeError: solver exploded" in ex.message.value
+
+
+def test_controller_defaults_are_the_packages():
+    from scooter.analysis.control import CONTROLLERS, DEFAULT_ROLL_RATE_GAIN, DEFAULT_TORQUE_LIMIT
+    from scooter.models.scenarios import SCENARIOS
+    from scooter.faces.widgets import CONTROLLER_CHOICES
+    assert CONTROLLER_CHOICES == CONTROLLERS
+    assert CONTROL_SLIDERS["gain"][5] == DEFAULT_ROLL_RATE_GAIN["scooter"]
+    assert CONTROL_SLIDERS["torque_limit"][5] == DEFAULT_TORQUE_LIMIT
+    assert CONTROL_SLIDERS["offset"][5] == SCENARIOS["lane-change"].offset
+    assert CONTROL_SLIDERS["radius"][5] == SCENARIOS["turn"].radius
+
+
+def test_controller_menu_follows_the_scenario():
+    spy = Spy()
+    ex = Explorer(simulate=spy)
+    c = ex.controls
+    assert c["controller"].value == "none"
+    assert c["gain"].disabled and c["torque_limit"].disabled
+    assert c["offset"].disabled and c["radius"].disabled and not c["roll_rate"].disabled
+    c["scenario"].value = "lane-change"          # its outer loop is designed with LQR only
+    assert c["controller"].options == ("lqr",) and c["controller"].value == "lqr"
+    assert not c["offset"].disabled and c["radius"].disabled and not c["torque_limit"].disabled
+    c["offset"].value = -2.0
+    c["torque_limit"].value = 20.0
+    ex.run()
+    kw = spy.calls[-1]
+    assert (kw["scenario"], kw["controller"], kw["offset"], kw["radius"], kw["gain"],
+            kw["torque_limit"]) == ("lane-change", "lqr", -2.0, None, None, 20.0)
+    c["scenario"].value = "turn"
+    assert c["offset"].disabled and not c["radius"].disabled and c["radius"].value == 10.0
+    c["scenario"].value = "rider-roll"
+    assert c["controller"].options == ("none", "lqr", "roll-rate") and c["controller"].value == "none"
+    c["controller"].value = "roll-rate"
+    assert not c["gain"].disabled
+    c["gain"].value = 80.0
+    c["roll_rate"].value = -0.3
+    ex.run()
+    kw = spy.calls[-1]
+    assert (kw["controller"], kw["gain"], kw["torque_limit"], kw["roll_rate"]) == \
+        ("roll-rate", 80.0, 20.0, -0.3)
+    c["gain"].value = 0.0
+    ex.reset()
+    assert c["gain"].value == 50.0 and c["torque_limit"].value == 10.0 and c["roll_rate"].value == 0.0
+
+
+def test_bad_controller_setting_is_a_message():
+    spy = Spy()
+    ex = Explorer(simulate=spy)
+    ex.controls["roll_rate"].max = 10.0             # a slider range widened past the scenario's
+    ex.controls["roll_rate"].value = 8.0
+    assert ex.run() is None and spy.calls == []
+    assert "roll_rate" in ex.message.value and "[-5, 5] rad/s" in ex.message.value
+
+
+def test_lqr_from_the_explorer_catches_a_roll_rate_kick():
+    """A real run through the panel: the LQR rider takes out a 0.2 rad/s roll-rate kick at
+    5 m/s (to below 1e-3 rad/s in 2 s), where the uncontrolled run is stopped by the front
+    wheel lifting off within 0.2 s."""
+    from scooter.models.model import COORDINATES
+    ex = Explorer(backends=["numba"])
+    c = ex.controls
+    c["t_end"].value = 2.0
+    c["roll_rate"].value = 0.2
+    c["animate"].value = False
+    c["controller"].value = "lqr"
+    run = ex.run()
+    assert ex.message.value == "", ex.message.value
+    i = COORDINATES.index("phi2")
+    assert run.fell_at is None and run.t[-1] == pytest.approx(2.0)
+    assert run.qd[0, i] == pytest.approx(0.2)
+    assert abs(run.qd[-1, i]) < 1e-3
+    assert run.meta["controller"]["controller"] == "lqr"
+    c["controller"].value = "none"
+    free = ex.run()
+    assert free.fell_at is not None and free.fell_at < 0.2
+    assert "fell at" in ex.status.value

@@ -12,7 +12,8 @@ Quantities are named as in the code (:data:`~scooter.models.model.COORDINATES`):
 * its speed, ``"x2_d"`` (m/s) or ``"theta62_d"`` (rad/s);
 * a contact force, ``"N_front"`` and ``"N_rear"`` (N);
 * a multiplier as a reaction, ``"lam_<constraint>"`` (e.g. ``"lam_vPF_x"``);
-* ``"tau"`` (the drive torque, N m) and ``"energy"`` (J).
+* ``"tau"`` (the drive torque, N m), ``"T_delta"`` (the rider's steer torque of
+  chapter 11, N m) and ``"energy"`` (J).
 
 Sign convention of the multipliers
 ----------------------------------
@@ -35,7 +36,7 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..models.model import CONSTRAINTS, COORDINATES
+from ..models.model import CONSTRAINTS, COORDINATES, INPUTS
 
 __all__ = ["quantity", "quantity_label", "quantity_unit", "plot_time_history",
            "plot_coordinates", "plot_speeds", "plot_multipliers", "plot_residuals",
@@ -68,13 +69,13 @@ def quantity_unit(name: str) -> str:
         return "N"
     if name.startswith("lam_") and name[4:] in CONSTRAINTS:
         return MULTIPLIER_UNITS[name[4:]]
-    if name == "tau":
+    if name in ("tau", "T_delta"):
         return "N m"
     if name == "energy":
         return "J"
     raise KeyError(f"unknown quantity {name!r}: use a coordinate ({', '.join(COORDINATES)}), "
                    f"a speed '<coordinate>_d', 'N_front', 'N_rear', 'lam_<constraint>' "
-                   f"({', '.join(CONSTRAINTS)}), 'tau' or 'energy'")
+                   f"({', '.join(CONSTRAINTS)}), 'tau', 'T_delta' or 'energy'")
 
 
 def quantity_label(name: str) -> str:
@@ -93,6 +94,8 @@ def quantity_label(name: str) -> str:
         text = f"reaction -lambda{i + 1} ({name[4:]})"
     elif name == "tau":
         text = "drive torque tau"
+    elif name == "T_delta":
+        text = "steer torque T_delta"
     else:
         text = "total energy E"
     return f"{text} ({unit})"
@@ -111,6 +114,8 @@ def quantity(result, name: str) -> np.ndarray:
         return -result.lam[:, CONSTRAINTS.index(name[4:])]
     if name == "tau":
         return np.array([result.scenario.torque(t) for t in result.t])
+    if name == "T_delta":
+        return result.u[:, INPUTS.index("T_delta")]
     return result.energy
 
 
@@ -295,10 +300,16 @@ def summary_figure(result):
     pitch ``theta82`` with ``theta2`` for rider-pitch, deck roll ``phi2``, rider
     roll ``phi82`` and steer ``delta`` for rider-roll, all rad); ``theta62`` (rad);
     ``s43`` (m); the normal contact forces ``N = -lambda1, -lambda2`` (N) with the
-    weight; and the holonomic residuals (m or rad). This is what
+    weight; and the holonomic residuals (m or rad). A run with a rider's controller
+    (chapter 11) has two more: what it steers for (lateral position ``y2`` for the
+    lane change, heading ``psi2`` for the turn, deck roll ``phi2`` and steer
+    ``delta`` otherwise, or ``y2`` for rider-roll, whose attitude panel has them)
+    and the steer torque ``T_delta`` (N m) with its limit. This is what
     ``python -m scooter simulate SCENARIO --plot FILE.png`` writes.
     """
-    fig, axes = _grid(8, 2, height=2.3)
+    control = result.meta.get("controller", {}) if isinstance(result.meta, dict) else {}
+    controlled = control.get("controller", "none") != "none"
+    fig, axes = _grid(10 if controlled else 8, 2, height=2.3)
     plot_time_history(result, "x2", ax=axes[0])
     plot_time_history(result, "x2_d", ax=axes[1])
     _add_kmh_axis(axes[1])
@@ -325,6 +336,18 @@ def summary_figure(result):
     _mark_fall(ax, result)
     _finish(ax, "holonomic residual |C| (m or rad)")
     ax.legend(fontsize="xx-small", ncols=4)
+    if controlled:
+        steered = {"lane-change": "y2", "turn": "psi2", "rider-roll": "y2"}.get(
+            result.scenario.name, ["phi2", "delta"])
+        plot_time_history(result, steered, ax=axes[8])
+        ax = plot_time_history(result, "T_delta", ax=axes[9],
+                               label=f"T_delta ({control['controller']})")
+        limit = control.get("torque_limit_Nm")
+        if limit:
+            for sign in (1, -1):
+                ax.axhline(sign * limit, color="0.5", ls="--", lw=1,
+                           label="limit" if sign > 0 else None)
+            ax.legend(fontsize="small")
     for ax in axes[:-2]:
         ax.set_xlabel("")
     axes[-2].set_xlabel(TIME_LABEL)

@@ -1,8 +1,10 @@
 """An ipywidgets explorer of the scooter's simulations (book chapter 8).
 
 ``explorer()`` builds a panel of controls: the scenario, its settings (speed,
-torque slope, rider amplitude and frequency, duration), the Baumgarte
-coefficients, the main physical parameters and the backend. Nothing runs while
+torque slope, rider amplitude and frequency, duration), the rider's steer-torque
+controller of chapter 11 (none, LQR or roll-rate feedback, its gain and torque
+limit, the lane change's offset, the turn's radius and an initial roll-rate
+kick), the Baumgarte coefficients, the main physical parameters and the backend. Nothing runs while
 sliders move; **Run** validates the values, simulates with a progress bar and
 shows the summary figure, the 3-D animation and the wall time. A bad value is
 reported as a one-line message in the panel, not as a traceback. **Reset to
@@ -37,9 +39,10 @@ import time
 import ipywidgets as W
 
 from ..models.parameters import PARAMETER_INFO, Parameters
-from ..models.scenarios import SCENARIOS, get_scenario, scenario_names
+from ..models.scenarios import NEEDS_CONTROLLER, SCENARIOS, get_scenario, scenario_names
 
-__all__ = ["Explorer", "explorer", "PARAMETER_SLIDERS", "SETTING_SLIDERS"]
+__all__ = ["Explorer", "explorer", "PARAMETER_SLIDERS", "SETTING_SLIDERS", "CONTROL_SLIDERS",
+           "CONTROLLER_CHOICES"]
 
 # Scenario settings: name -> (description, min, max, step, unit).
 SETTING_SLIDERS = {
@@ -48,6 +51,17 @@ SETTING_SLIDERS = {
     "amplitude": ("rider amplitude A", 0.0, 0.6, 0.01, "rad"),
     "omega": ("rider frequency w", 0.0, 10.0, 0.1, "rad/s"),
     "t_end": ("duration", 0.0, 10.0, 0.1, "s"),
+}
+# The rider's controller (book chapter 11): the choices, and its settings as
+# name -> (description, min, max, step, unit, default). The defaults are those of
+# scooter.analysis.control (DEFAULT_ROLL_RATE_GAIN, DEFAULT_TORQUE_LIMIT), checked by the tests.
+CONTROLLER_CHOICES = ("none", "lqr", "roll-rate")
+CONTROL_SLIDERS = {
+    "gain": ("roll-rate gain k", 0.0, 500.0, 1.0, "N m s/rad", 50.0),
+    "torque_limit": ("steer-torque limit", 0.5, 50.0, 0.5, "N m", 10.0),
+    "offset": ("lane-change offset", -5.0, 5.0, 0.1, "m", 1.0),
+    "radius": ("turn radius", 3.0, 100.0, 0.5, "m", 10.0),
+    "roll_rate": ("initial roll rate", -1.0, 1.0, 0.01, "rad/s", 0.0),
 }
 # Physical parameters: name -> (description, min, max, step, unit, to SI factor).
 PARAMETER_SLIDERS = {
@@ -60,8 +74,8 @@ PARAMETER_SLIDERS = {
     "RF": ("front wheel radius RF", 0.0, 0.2, 0.001, "m", 1.0),
     "RR": ("rear wheel radius RR", 0.0, 0.2, 0.001, "m", 1.0),
 }
-_STYLE = {"description_width": "170px"}
-_LAYOUT = W.Layout(width="420px")
+_STYLE = {"description_width": "190px"}     # the longest label, "rear damping d6 (N m s/rad)"
+_LAYOUT = W.Layout(width="100%")            # of its column: half the panel
 _PERCENT = re.compile(r"\(\s*(\d+(?:\.\d+)?)\s*%\)")
 
 
@@ -138,8 +152,11 @@ class Explorer:
     ----------
     simulate : callable, optional
         Called as ``simulate(scenario=..., backend=..., params=..., t_end=...,
-        speed=..., torque_slope=..., amplitude=..., omega=..., alpha=..., beta=...,
-        progress=True)``; default :func:`scooter.analysis.simulate.simulate`.
+        speed=..., torque_slope=..., amplitude=..., omega=..., controller=...,
+        gain=..., torque_limit=..., offset=..., radius=..., roll_rate=...,
+        alpha=..., beta=..., progress=True)`` (a setting that does not apply to the
+        chosen scenario or controller is ``None``); default
+        :func:`scooter.analysis.simulate.simulate`.
     backends : sequence of str, optional
         Choices of the backend toggle; default the registered backends.
     fps : float
@@ -149,7 +166,8 @@ class Explorer:
     ----------
     controls : dict
         Every input widget by name: ``scenario``, the settings of
-        :data:`SETTING_SLIDERS`, ``alpha``, ``beta``, the parameters of
+        :data:`SETTING_SLIDERS`, ``controller`` and the settings of
+        :data:`CONTROL_SLIDERS`, ``alpha``, ``beta``, the parameters of
         :data:`PARAMETER_SLIDERS`, ``backend``, ``animate``.
     run_button, reset_button, progress, status, message, output, widget
         The buttons, the progress bar, the status line, the message area (errors
@@ -180,6 +198,13 @@ class Explorer:
             c[name] = W.FloatSlider(value=0.0, min=lo, max=hi, step=step,
                                     description=f"{text} ({unit})", style=_STYLE, layout=_LAYOUT,
                                     continuous_update=False, readout_format=".3g")
+        c["controller"] = W.Dropdown(options=CONTROLLER_CHOICES, value="none",
+                                     description="rider's controller", style=_STYLE,
+                                     layout=_LAYOUT)
+        for name, (text, lo, hi, step, unit, default) in CONTROL_SLIDERS.items():
+            c[name] = W.FloatSlider(value=default, min=lo, max=hi, step=step,
+                                    description=f"{text} ({unit})", style=_STYLE, layout=_LAYOUT,
+                                    continuous_update=False, readout_format=".3g")
         for name in ("alpha", "beta"):
             c[name] = W.FloatSlider(value=50.0, min=0.0, max=200.0, step=1.0,
                                     description=f"Baumgarte {name} (1/s)", style=_STYLE,
@@ -192,26 +217,30 @@ class Explorer:
         c["backend"] = W.ToggleButtons(options=backends, value=default_backend,
                                        description="backend", style=_STYLE)
         c["animate"] = W.Checkbox(value=True, description="show the 3-D animation",
-                                  style=_STYLE)
+                                  style={"description_width": "initial"}, indent=False)
         self.run_button = W.Button(description="Run", button_style="primary", icon="play")
-        self.reset_button = W.Button(description="Reset to thesis values", icon="undo")
+        self.reset_button = W.Button(description="Reset to thesis values", icon="undo",
+                                     layout=W.Layout(width="auto"))
         self.progress = W.FloatProgress(value=0.0, min=0.0, max=100.0, description="progress",
-                                        style=_STYLE, layout=_LAYOUT)
+                                        style=_STYLE, layout=W.Layout(width="50%"))
         self.status = W.Label(value="set the values, then press Run")
         self.message = W.HTML(value="")
         self.output = W.Output()
         self.run_button.on_click(lambda _b: self.run())
         self.reset_button.on_click(lambda _b: self.reset())
         c["scenario"].observe(self._on_scenario, names="value")
+        c["controller"].observe(lambda _change: self._grey_out(), names="value")
         self._load_scenario("constant-speed")
 
         def box(title, names):
-            return W.VBox([W.HTML(f"<b>{title}</b>")] + [c[n] for n in names])
+            return W.VBox([W.HTML(f"<b>{title}</b>")] + [c[n] for n in names],
+                          layout=W.Layout(width="50%", padding="0 12px 0 0"))
 
         self.widget = W.VBox([
             W.HBox([box("Scenario", ["scenario", *SETTING_SLIDERS]),
                     box("Physical parameters", list(PARAMETER_SLIDERS))]),
-            W.HBox([box("Integration", ["alpha", "beta", "backend", "animate"])]),
+            W.HBox([box("Rider's controller (chapter 11)", ["controller", *CONTROL_SLIDERS]),
+                    box("Integration", ["alpha", "beta", "backend", "animate"])]),
             W.HBox([self.run_button, self.reset_button]),
             W.HBox([self.progress, self.status]),
             self.message,
@@ -227,16 +256,42 @@ class Explorer:
         self._load_scenario(change["new"])
 
     def _load_scenario(self, name):
-        """Put the scenario's own settings in the sliders; grey out those it ignores."""
+        """Put the scenario's own settings in the sliders, and its controller in the
+        controller's menu (only ``lqr`` for the lane change and the turn, whose outer loop
+        is designed with it); grey out what it ignores."""
         sc = SCENARIOS[name]
+        c = self.controls
         for key in SETTING_SLIDERS:
-            self.controls[key].value = float(getattr(sc, key))
-        self.controls["torque_slope"].disabled = not sc.torque_sign
-        self.controls["amplitude"].disabled = not sc.rider_axis
-        self.controls["omega"].disabled = not sc.rider_axis
+            c[key].value = float(getattr(sc, key))
+        for key in ("offset", "radius"):      # kept from the last scenario that had one
+            if getattr(sc, key):
+                c[key].value = float(getattr(sc, key))
+        c["roll_rate"].value = float(sc.roll_rate)
+        c["torque_slope"].disabled = not sc.torque_sign
+        c["amplitude"].disabled = not sc.rider_axis
+        c["omega"].disabled = not sc.rider_axis
+        if name in NEEDS_CONTROLLER:
+            c["controller"].options = ("lqr",)
+            c["controller"].value = "lqr"
+        else:
+            c["controller"].options = CONTROLLER_CHOICES
+            c["controller"].value = "none"
+        self._grey_out()
+
+    def _grey_out(self):
+        """Enable only the controller settings that apply to this scenario and controller."""
+        c = self.controls
+        scenario, controller = c["scenario"].value, c["controller"].value
+        c["gain"].disabled = controller != "roll-rate"
+        c["torque_limit"].disabled = controller == "none"
+        c["offset"].disabled = scenario != "lane-change"
+        c["radius"].disabled = scenario != "turn"
 
     def reset(self):
-        """Every control back to the thesis: scenario settings, alpha = beta = 50, parameters."""
+        """Every control back to the thesis: scenario settings, alpha = beta = 50, parameters,
+        and the controller's settings back to their defaults."""
+        for name, spec in CONTROL_SLIDERS.items():
+            self.controls[name].value = spec[5]
         self._load_scenario(self.controls["scenario"].value)
         self.controls["alpha"].value = 50.0
         self.controls["beta"].value = 50.0
@@ -258,10 +313,13 @@ class Explorer:
         """The keyword arguments Run passes to ``simulate``; raises ``ValueError`` for bad input."""
         c = self.controls
         settings = {k: float(c[k].value) for k in SETTING_SLIDERS}
-        get_scenario(c["scenario"].value, **settings)      # validates the settings
+        control = {k: (None if c[k].disabled else float(c[k].value)) for k in CONTROL_SLIDERS}
+        scenario_settings = {k: control[k] for k in ("offset", "radius", "roll_rate")}
+        get_scenario(c["scenario"].value, **settings, **scenario_settings)   # validates them
         return dict(scenario=c["scenario"].value, backend=c["backend"].value,
-                    params=self.parameters(), **settings, alpha=float(c["alpha"].value),
-                    beta=float(c["beta"].value), progress=True)
+                    params=self.parameters(), **settings, controller=c["controller"].value,
+                    **control, alpha=float(c["alpha"].value), beta=float(c["beta"].value),
+                    progress=True)
 
     # -- running -----------------------------------------------------------------------
     def _show_error(self, text):
