@@ -117,8 +117,11 @@ def test_controlled_run_shows_what_it_steers_and_the_torque():
     assert np.abs(T).max() == pytest.approx(4.0)          # the kick saturates the limit
     assert sorted(line.get_ydata()[0] for line in torque.lines[1:]) == [-4.0, 4.0]
     assert torque.get_xlabel() == plotting.TIME_LABEL
-    lane = dataclasses.replace(run, scenario=get_scenario("lane-change"))
-    assert "y2 (m)" in [ax.get_ylabel() for ax in visible_axes(plotting.summary_figure(lane))]
+    lane = dataclasses.replace(run, scenario=get_scenario("lane-change"),
+                               u=run.u * 0.1)            # 0.4 N m: far from the 4 N m limit
+    axes = visible_axes(plotting.summary_figure(lane))
+    assert "y2 (m)" in [ax.get_ylabel() for ax in axes]
+    assert len(axes[-1].lines) == 1 and "limit +-4 N m" in axes[-1].lines[0].get_label()
     assert len(visible_axes(plotting.summary_figure(dataclasses.replace(run, meta={})))) == 8
 
 

@@ -304,7 +304,8 @@ def summary_figure(result):
     (chapter 11) has two more: what it steers for (lateral position ``y2`` for the
     lane change, heading ``psi2`` for the turn, deck roll ``phi2`` and steer
     ``delta`` otherwise, or ``y2`` for rider-roll, whose attitude panel has them)
-    and the steer torque ``T_delta`` (N m) with its limit. This is what
+    and the steer torque ``T_delta`` (N m) with its limit (drawn when the torque comes within
+    half of it, named in the legend otherwise). This is what
     ``python -m scooter simulate SCENARIO --plot FILE.png`` writes.
     """
     control = result.meta.get("controller", {}) if isinstance(result.meta, dict) else {}
@@ -340,10 +341,14 @@ def summary_figure(result):
         steered = {"lane-change": "y2", "turn": "psi2", "rider-roll": "y2"}.get(
             result.scenario.name, ["phi2", "delta"])
         plot_time_history(result, steered, ax=axes[8])
-        ax = plot_time_history(result, "T_delta", ax=axes[9],
-                               label=f"T_delta ({control['controller']})")
         limit = control.get("torque_limit_Nm")
-        if limit:
+        torque = quantity(result, "T_delta")
+        near = bool(limit) and torque.size and np.abs(torque).max() >= 0.5 * limit
+        label = f"T_delta ({control['controller']})"
+        if limit and not near:      # far from the limit: name it, keep the scale of the torque
+            label += f", limit +-{limit:g} N m"
+        ax = plot_time_history(result, "T_delta", ax=axes[9], label=label)
+        if near:
             for sign in (1, -1):
                 ax.axhline(sign * limit, color="0.5", ls="--", lw=1,
                            label="limit" if sign > 0 else None)
