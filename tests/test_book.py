@@ -75,6 +75,39 @@ def toc_files():
     return files
 
 
+def notebook_chapters():
+    """The pages that are notebooks: MyST Markdown with a jupytext header."""
+    return [f for f in toc_files() if (ROOT / f"{f}.md").exists()
+            and (ROOT / f"{f}.md").read_text().startswith("---\njupytext:")]
+
+
+def test_every_chapter_with_code_is_a_notebook():
+    assert len(notebook_chapters()) == 12
+    for f in toc_files():
+        text = (ROOT / f"{f}.md").read_text()
+        assert ("```{code-cell}" in text) == (f in notebook_chapters()), f
+
+
+@pytest.mark.parametrize("chapter", notebook_chapters())
+def test_saving_a_chapter_from_jupyterlab_changes_nothing(chapter):
+    """`make lab` opens a chapter as a notebook; saving it (after a kernel added its metadata)
+    writes the same bytes back, with the settings of book/jupytext.toml."""
+    jupytext = pytest.importorskip("jupytext")
+    from jupytext.config import load_jupytext_config
+    path = ROOT / f"{chapter}.md"
+    config = load_jupytext_config(str(path.parent))
+    assert config is not None, "book/jupytext.toml is missing"
+    from jupyter_client.kernelspec import get_kernel_spec
+    nb = jupytext.read(path)
+    # what JupyterLab puts in the notebook once the kernel runs
+    nb.metadata["kernelspec"] = {"name": "python3", "language": "python",
+                                 "display_name": get_kernel_spec("python3").display_name}
+    nb.metadata["kernelspec"] = {k: nb.metadata["kernelspec"][k]
+                                 for k in ("name", "display_name", "language")}
+    nb.metadata["language_info"] = {"name": "python", "version": "3.11"}
+    assert jupytext.writes(nb, fmt="md:myst", config=config) == path.read_text()
+
+
 def test_build_succeeds(built_book):
     returncode, log, html = built_book
     assert returncode == 0, log[-3000:]
