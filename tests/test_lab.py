@@ -1,15 +1,21 @@
-"""`make lab` as a reader sees it: JupyterLab opens the chapters as notebooks.
+"""`make lab` as a reader sees it: JupyterLab opens the chapters as notebooks, and the
+explorer of chapter 8 runs in it.
 
 The chapters are MyST Markdown; jupytext's JupyterLab extension opens them as notebooks
 (``.jupyter/labconfig`` makes it the default viewer of Markdown) and jupyterlab-myst renders
 their admonitions and equations. When the extension fails to load (jupytext 1.19.5-1.19.7 in
 JupyterLab 4.5) nothing breaks loudly: the chapters open as plain text. So this test starts
 ``make lab`` itself, opens its start page in headless chromium and looks at what is there.
+The explorer is driven the same way, in a JupyterLab on a scratch folder: its panel must show
+(ipywidgets' front end matches the kernel's), Run must simulate, and the figure and the
+animation must appear.
 """
+import json
 import os
 import signal
 import socket
 import subprocess
+import sys
 import time
 import urllib.request
 from pathlib import Path
@@ -27,18 +33,19 @@ def free_port():
         return s.getsockname()[1]
 
 
-@pytest.fixture(scope="module")
-def lab(tmp_path_factory):
-    """``make lab`` on a free port with a fresh workspace; yields its base URL."""
-    tmp = tmp_path_factory.mktemp("lab")
-    port = free_port()
-    args = (f"--no-browser --port={port} --ServerApp.ip=127.0.0.1 --ServerApp.token= "
-            f"--ServerApp.password= --LabApp.workspaces_dir={tmp / 'workspaces'} "
-            "--LabApp.news_url=None --LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate")
+def lab_options(tmp, port):
+    return [f"--port={port}", "--no-browser", "--ServerApp.ip=127.0.0.1", "--ServerApp.token=",
+            "--ServerApp.password=", f"--LabApp.workspaces_dir={tmp / 'workspaces'}",
+            "--LabApp.news_url=None",
+            "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate"]
+
+
+def serve(command, tmp, port):
+    """Run ``command`` (a JupyterLab) until the test is done; yield its base URL."""
     env = dict(os.environ, JUPYTER_RUNTIME_DIR=str(tmp / "runtime"))
     log = open(tmp / "lab.log", "w")
-    proc = subprocess.Popen(["make", "-s", "lab", f"LAB_ARGS={args}"], cwd=ROOT, env=env,
-                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    proc = subprocess.Popen(command, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)
     url = f"http://127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + 120
@@ -49,7 +56,7 @@ def lab(tmp_path_factory):
             except OSError:
                 if proc.poll() is not None or time.monotonic() > deadline:
                     log.flush()
-                    pytest.fail("make lab did not start:\n" + (tmp / "lab.log").read_text()[-3000:])
+                    pytest.fail("JupyterLab did not start:\n" + (tmp / "lab.log").read_text()[-3000:])
                 time.sleep(0.5)
         yield url
     finally:
@@ -60,6 +67,42 @@ def lab(tmp_path_factory):
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
         log.close()
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    """``make lab`` on a free port with a fresh workspace; yields its base URL."""
+    tmp = tmp_path_factory.mktemp("lab")
+    port = free_port()
+    yield from serve(["make", "-s", "lab", "LAB_ARGS=" + " ".join(lab_options(tmp, port))],
+                     tmp, port)
+
+
+EXPLORER = """from scooter.faces.widgets import explorer
+ex = explorer(backends=["numba"])
+ex.controls["t_end"].value = 0.5
+ex.controls["roll_rate"].value = 0.2
+ex.controls["controller"].value = "lqr"
+ex"""
+
+
+@pytest.fixture(scope="module")
+def scratch_lab(tmp_path_factory):
+    """JupyterLab (the one of this environment) on a scratch folder holding a notebook that
+    shows the explorer; yields its base URL."""
+    tmp = tmp_path_factory.mktemp("scratch-lab")
+    root = tmp / "root"
+    root.mkdir()
+    cell = {"cell_type": "code", "execution_count": None, "metadata": {}, "outputs": [],
+            "source": EXPLORER}
+    nb = {"cells": [cell], "metadata": {"kernelspec": {"name": "python3", "language": "python",
+                                                       "display_name": "Python 3"}},
+          "nbformat": 4, "nbformat_minor": 5}
+    (root / "explore.ipynb").write_text(json.dumps(nb))
+    port = free_port()
+    jupyter = str(Path(sys.executable).with_name("jupyter"))
+    yield from serve([jupyter, "lab", f"--ServerApp.root_dir={root}", *lab_options(tmp, port)]
+                     + (["--allow-root"] if os.geteuid() == 0 else []), tmp, port)
 
 
 def test_make_lab_opens_the_first_chapter_as_a_rendered_notebook(lab):
@@ -87,4 +130,51 @@ def test_make_lab_opens_the_first_chapter_as_a_rendered_notebook(lab):
     # JupyterLab draws only the cells in view; the first screen holds three or more
     assert cells >= 3 and myst >= 2, (cells, myst)
     assert title.strip() == "Why e-scooters", title
+    assert not errors, errors
+
+
+def test_the_explorer_runs_in_jupyterlab(scratch_lab):
+    playwright = pytest.importorskip("playwright.sync_api")
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 1000})
+            errors = []
+            page.on("console", lambda m: m.type == "error" and errors.append(m.text[:300]))
+            page.on("pageerror", lambda e: errors.append(f"page error: {e}"))
+            page.goto(f"{scratch_lab}/lab/tree/explore.ipynb")
+            page.wait_for_selector(".jp-NotebookPanel .jp-Cell .jp-InputArea-editor",
+                                   timeout=90_000)
+            # the status bar says "Python 3 (ipykernel) | Idle" once the kernel is connected
+            page.wait_for_function("""() => /\\| Idle/.test(
+                (document.querySelector('#jp-main-statusbar') || document.body).innerText)""",
+                                   timeout=90_000)
+            for attempt in range(3):      # a run sent while the kernel connects can be lost
+                page.click(".jp-NotebookPanel .jp-Cell .jp-InputArea-editor")
+                page.keyboard.press("Control+Enter")
+                try:
+                    page.wait_for_selector("text=Rider's controller (chapter 11)", timeout=40_000)
+                    break
+                except playwright.TimeoutError:
+                    if attempt == 2:
+                        raise
+            panel = page.locator(".jp-OutputArea-output").first.inner_text()
+            page.click("button:has-text('Run')")
+            # the first run may compile the backend (a minute on a cold cache); an error in the
+            # panel ends the wait at once
+            page.wait_for_function("""() => /animation rendered in|Error:|not run/.test(
+                document.querySelector('.jp-OutputArea-output').innerText)""", timeout=300_000)
+            status = page.locator(".jp-OutputArea-output").first.inner_text()
+            images = page.locator(".jp-OutputArea-output img").count()
+            players = page.locator(".jp-OutputArea-output iframe, "
+                                   ".jp-OutputArea-output input[type=range]").count()
+            widget_errors = page.locator("text=Error displaying widget").count()
+        finally:
+            browser.close()
+    assert widget_errors == 0
+    for label in ("scenario", "rider's controller", "initial roll rate (rad/s)",
+                  "steer-torque limit (N m)", "rider mass m8 (kg)", "Baumgarte alpha (1/s)"):
+        assert label in panel, label
+    assert "simulated 0.5 s of 0.5 s" in status and "animation rendered in" in status, status[-2000:]
+    assert images >= 1 and players >= 1, (images, players)
     assert not errors, errors
