@@ -10,6 +10,7 @@ The explorer is driven the same way, in a JupyterLab on a scratch folder: its pa
 (ipywidgets' front end matches the kernel's), Run must simulate, and the figure and the
 animation must appear.
 """
+import contextlib
 import json
 import os
 import signal
@@ -105,26 +106,34 @@ def scratch_lab(tmp_path_factory):
                      + (["--allow-root"] if os.geteuid() == 0 else []), tmp, port)
 
 
-def test_make_lab_opens_the_first_chapter_as_a_rendered_notebook(lab):
+@contextlib.contextmanager
+def lab_page(url, height):
+    """A chromium page on ``url``; yields (page, the console errors and page errors seen)."""
     playwright = pytest.importorskip("playwright.sync_api")
     with playwright.sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         try:
-            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page = browser.new_page(viewport={"width": 1280, "height": height})
             errors = []
             page.on("console", lambda m: m.type == "error" and errors.append(m.text[:300]))
             page.on("pageerror", lambda e: errors.append(f"page error: {e}"))
-            page.goto(f"{lab}/")               # the start page: chapter 1 (LabApp.default_url)
-            # a notebook's cells, or the text editor a chapter falls back to
-            page.wait_for_selector(".jp-NotebookPanel .jp-Cell, .jp-FileEditor", timeout=90_000)
-            time.sleep(3)                     # the extensions that load late report by now
-            tab = page.locator('.lm-TabBar-tab.jp-mod-current[data-type="document-title"]').inner_text()
-            cells = page.locator(".jp-NotebookPanel .jp-Cell").count()
-            myst = page.locator(".jp-NotebookPanel .jp-MarkdownCell .myst").count()   # jupyterlab-myst
-            title = page.locator(".jp-NotebookPanel h1").first.inner_text()
-            editors = page.locator(".jp-FileEditor").count()
+            page.goto(url)
+            yield page, errors
         finally:
             browser.close()
+
+
+def test_make_lab_opens_the_first_chapter_as_a_rendered_notebook(lab):
+    # the start page is chapter 1 (LabApp.default_url)
+    with lab_page(f"{lab}/", 900) as (page, errors):
+        # a notebook's cells, or the text editor a chapter falls back to
+        page.wait_for_selector(".jp-NotebookPanel .jp-Cell, .jp-FileEditor", timeout=90_000)
+        time.sleep(3)                     # the extensions that load late report by now
+        tab = page.locator('.lm-TabBar-tab.jp-mod-current[data-type="document-title"]').inner_text()
+        cells = page.locator(".jp-NotebookPanel .jp-Cell").count()
+        myst = page.locator(".jp-NotebookPanel .jp-MarkdownCell .myst").count()   # jupyterlab-myst
+        title = page.locator(".jp-NotebookPanel h1").first.inner_text()
+        editors = page.locator(".jp-FileEditor").count()
     assert "01_why_escooters.md" in tab
     assert editors == 0, "a chapter opened as plain text: jupytext's extension did not load"
     # JupyterLab draws only the cells in view; the first screen holds three or more
@@ -134,43 +143,34 @@ def test_make_lab_opens_the_first_chapter_as_a_rendered_notebook(lab):
 
 
 def test_the_explorer_runs_in_jupyterlab(scratch_lab):
-    playwright = pytest.importorskip("playwright.sync_api")
-    with playwright.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        try:
-            page = browser.new_page(viewport={"width": 1280, "height": 1000})
-            errors = []
-            page.on("console", lambda m: m.type == "error" and errors.append(m.text[:300]))
-            page.on("pageerror", lambda e: errors.append(f"page error: {e}"))
-            page.goto(f"{scratch_lab}/lab/tree/explore.ipynb")
-            page.wait_for_selector(".jp-NotebookPanel .jp-Cell .jp-InputArea-editor",
-                                   timeout=90_000)
-            # the status bar says "Python 3 (ipykernel) | Idle" once the kernel is connected
-            page.wait_for_function("""() => /\\| Idle/.test(
-                (document.querySelector('#jp-main-statusbar') || document.body).innerText)""",
-                                   timeout=90_000)
-            for attempt in range(3):      # a run sent while the kernel connects can be lost
-                page.click(".jp-NotebookPanel .jp-Cell .jp-InputArea-editor")
-                page.keyboard.press("Control+Enter")
-                try:
-                    page.wait_for_selector("text=Rider's controller (chapter 11)", timeout=40_000)
-                    break
-                except playwright.TimeoutError:
-                    if attempt == 2:
-                        raise
-            panel = page.locator(".jp-OutputArea-output").first.inner_text()
-            page.click("button:has-text('Run')")
-            # the first run may compile the backend (a minute on a cold cache); an error in the
-            # panel ends the wait at once
-            page.wait_for_function("""() => /animation rendered in|Error:|not run/.test(
-                document.querySelector('.jp-OutputArea-output').innerText)""", timeout=300_000)
-            status = page.locator(".jp-OutputArea-output").first.inner_text()
-            images = page.locator(".jp-OutputArea-output img").count()
-            players = page.locator(".jp-OutputArea-output iframe, "
-                                   ".jp-OutputArea-output input[type=range]").count()
-            widget_errors = page.locator("text=Error displaying widget").count()
-        finally:
-            browser.close()
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+    with lab_page(f"{scratch_lab}/lab/tree/explore.ipynb", 1000) as (page, errors):
+        page.wait_for_selector(".jp-NotebookPanel .jp-Cell .jp-InputArea-editor",
+                               timeout=90_000)
+        # the status bar says "Python 3 (ipykernel) | Idle" once the kernel is connected
+        page.wait_for_function("""() => /\\| Idle/.test(
+            (document.querySelector('#jp-main-statusbar') || document.body).innerText)""",
+                               timeout=90_000)
+        for attempt in range(3):      # a run sent while the kernel connects can be lost
+            page.click(".jp-NotebookPanel .jp-Cell .jp-InputArea-editor")
+            page.keyboard.press("Control+Enter")
+            try:
+                page.wait_for_selector("text=Rider's controller (chapter 11)", timeout=40_000)
+                break
+            except PlaywrightTimeout:
+                if attempt == 2:
+                    raise
+        panel = page.locator(".jp-OutputArea-output").first.inner_text()
+        page.click("button:has-text('Run')")
+        # the first run may compile the backend (a minute on a cold cache); an error in the
+        # panel ends the wait at once
+        page.wait_for_function("""() => /animation rendered in|Error:|not run/.test(
+            document.querySelector('.jp-OutputArea-output').innerText)""", timeout=300_000)
+        status = page.locator(".jp-OutputArea-output").first.inner_text()
+        images = page.locator(".jp-OutputArea-output img").count()
+        players = page.locator(".jp-OutputArea-output iframe, "
+                               ".jp-OutputArea-output input[type=range]").count()
+        widget_errors = page.locator("text=Error displaying widget").count()
     assert widget_errors == 0
     for label in ("scenario", "rider's controller", "initial roll rate (rad/s)",
                   "steer-torque limit (N m)", "rider mass m8 (kg)", "Baumgarte alpha (1/s)"):
