@@ -82,10 +82,11 @@ def notebook_chapters():
 
 
 def test_every_chapter_with_code_is_a_notebook():
-    assert len(notebook_chapters()) == 12
+    notebooks = notebook_chapters()
+    assert len(notebooks) == 12
     for f in toc_files():
         text = (ROOT / f"{f}.md").read_text()
-        assert ("```{code-cell}" in text) == (f in notebook_chapters()), f
+        assert ("```{code-cell}" in text) == (f in notebooks), f
 
 
 @pytest.mark.parametrize("chapter", notebook_chapters())

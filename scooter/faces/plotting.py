@@ -308,7 +308,7 @@ def summary_figure(result):
     half of it, named in the legend otherwise). This is what
     ``python -m scooter simulate SCENARIO --plot FILE.png`` writes.
     """
-    control = result.meta.get("controller", {}) if isinstance(result.meta, dict) else {}
+    control = result.meta.get("controller", {})
     controlled = control.get("controller", "none") != "none"
     fig, axes = _grid(10 if controlled else 8, 2, height=2.3)
     plot_time_history(result, "x2", ax=axes[0])

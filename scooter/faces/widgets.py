@@ -38,6 +38,7 @@ import time
 
 import ipywidgets as W
 
+from ..analysis.control import CONTROLLERS, DEFAULT_ROLL_RATE_GAIN, DEFAULT_TORQUE_LIMIT
 from ..models.parameters import PARAMETER_INFO, Parameters
 from ..models.scenarios import NEEDS_CONTROLLER, SCENARIOS, get_scenario, scenario_names
 
@@ -53,14 +54,14 @@ SETTING_SLIDERS = {
     "t_end": ("duration", 0.0, 10.0, 0.1, "s"),
 }
 # The rider's controller (book chapter 11): the choices, and its settings as
-# name -> (description, min, max, step, unit, default). The defaults are those of
-# scooter.analysis.control (DEFAULT_ROLL_RATE_GAIN, DEFAULT_TORQUE_LIMIT), checked by the tests.
-CONTROLLER_CHOICES = ("none", "lqr", "roll-rate")
+# name -> (description, min, max, step, unit, default). The defaults are the package's own:
+# those of scooter.analysis.control and of the lane-change and turn scenarios.
+CONTROLLER_CHOICES = CONTROLLERS
 CONTROL_SLIDERS = {
-    "gain": ("roll-rate gain k", 0.0, 500.0, 1.0, "N m s/rad", 50.0),
-    "torque_limit": ("steer-torque limit", 0.5, 50.0, 0.5, "N m", 10.0),
-    "offset": ("lane-change offset", -5.0, 5.0, 0.1, "m", 1.0),
-    "radius": ("turn radius", 3.0, 100.0, 0.5, "m", 10.0),
+    "gain": ("roll-rate gain k", 0.0, 500.0, 1.0, "N m s/rad", DEFAULT_ROLL_RATE_GAIN["scooter"]),
+    "torque_limit": ("steer-torque limit", 0.5, 50.0, 0.5, "N m", DEFAULT_TORQUE_LIMIT),
+    "offset": ("lane-change offset", -5.0, 5.0, 0.1, "m", SCENARIOS["lane-change"].offset),
+    "radius": ("turn radius", 3.0, 100.0, 0.5, "m", SCENARIOS["turn"].radius),
     "roll_rate": ("initial roll rate", -1.0, 1.0, 0.01, "rad/s", 0.0),
 }
 # Physical parameters: name -> (description, min, max, step, unit, to SI factor).
