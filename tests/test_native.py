@@ -201,7 +201,7 @@ def test_a_piece_it_cannot_translate_falls_back_to_numba(monkeypatch):
     assert "NATIVE = True" in text and "def _text_eval_dynamics(" in text
     lines = text.splitlines()
     texts = [i for i, line in enumerate(lines) if line.startswith("def _text_")]
-    assert len(texts) == 3 and not any(lines[i - 1].startswith("@") for i in texts)
+    assert len(texts) == 4 and not any(lines[i - 1].startswith("@") for i in texts)
 
 
 def test_native_and_numba_pieces_agree_on_the_rolling_disc():
@@ -265,3 +265,38 @@ def test_no_second_process_when_switched_off_or_cached(monkeypatch, tmp_path):
     assert not pc.parallel_compile()
     monkeypatch.setattr(pc.os, "cpu_count", lambda: 2)
     assert pc.parallel_compile()
+
+
+def test_the_written_out_assembly_is_the_loops_to_the_last_bit():
+    """``assemble`` (generated, straight-line) and ``assemble_loops`` (the kernel used when
+    numba compiles the pieces) do the same operations in the same order: same bits, on
+    the bicycle, whose frame and fork have off-diagonal inertia (``Mhat[i, j]``, ``i != j``).
+    Both equal the dense ``L^T Mhat L`` and ``L^T (Qhat + Qhat_v - Mhat lqd)`` to rounding."""
+    import inspect
+
+    from scooter.backends import codegen, numba_kernels
+    from scooter.models.bicycle import bicycle_model
+    source, _ = codegen.pieces_source(bicycle_model())
+    space = {"math": math, "np": np}
+    exec(source, space)  # noqa: S102 - our own generated text
+    exec(inspect.getsource(numba_kernels.assemble_loops), space)  # noqa: S102
+    n, nb6 = space["N"], space["NB6"]
+    assert any(i != j for i, j in zip(space["MHAT_I"], space["MHAT_J"]))
+    rng = np.random.default_rng(3)
+    L = np.zeros((nb6, n))
+    for i in range(nb6):
+        cols = space["L_COLS"][space["L_ROWPTR"][i]:space["L_ROWPTR"][i + 1]]
+        L[i, cols] = rng.normal(size=len(cols))
+    Mhat = np.zeros((nb6, nb6))
+    Mhat[space["MHAT_I"], space["MHAT_J"]] = rng.uniform(0.5, 2.0, size=len(space["MHAT_I"]))
+    Mhat = 0.5 * (Mhat + Mhat.T)
+    lqd, Qhat, Qhat_v = rng.normal(size=(3, nb6))
+    out = []
+    for name in ("assemble", "assemble_loops"):
+        r, Mq, f = np.zeros(nb6), np.zeros((n, n)), np.zeros(n)
+        space[name](L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f)
+        out.append((Mq, f))
+    (M1, f1), (M2, f2) = out
+    assert np.array_equal(M1, M2) and np.array_equal(f1, f2)
+    assert np.allclose(M1, L.T @ Mhat @ L, rtol=1e-13, atol=1e-13)
+    assert np.allclose(f1, L.T @ (Qhat + Qhat_v - Mhat @ lqd), rtol=1e-13, atol=1e-13)

@@ -119,6 +119,27 @@ def test_singular_matrix_raises_like_numpy(numba_backend, model):
         numba_backend.accelerations(0.0, q, q, p, np.zeros(8))
 
 
+
+@pytest.mark.parametrize("which, message", [
+    ("y", "the state y must have 34 entries, got 33"),
+    ("p", "the parameter vector p must have"),
+    ("u", "the input vector u must have"),
+])
+def test_arguments_of_the_wrong_length_are_named_not_read(numba_backend, model, which, message):
+    """The generated pieces index without checks, so ``evaluate`` checks every length first:
+    a short ``p`` or ``u`` would otherwise be read past its end."""
+    y = np.zeros(34)
+    p = np.array(model.data.parameter_values, dtype=float)
+    u = np.zeros(len(model.inputs))
+    args = {"y": y, "p": p, "u": u}
+    args[which] = args[which][:-1]
+    with pytest.raises(ValueError, match=message):
+        numba_backend.rhs(0.0, args["y"], args["p"], args["u"])
+    q = args["y"][:17] if which == "y" else y[:17]
+    if which != "y":
+        with pytest.raises(ValueError, match=message):
+            numba_backend.mass_matrix_and_forces(0.0, q, q, args["p"], args["u"])
+
 def test_rhs_is_fast(numba_backend, lambdify_backend):
     sc, p, q0, qd0 = _initial(numba_backend, "constant-speed")
     y, u = np.concatenate([q0, qd0]), np.zeros(8)

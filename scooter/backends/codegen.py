@@ -36,10 +36,10 @@ import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
 __all__ = ["GENERATOR_VERSION", "PiecePrinter", "function_source", "sparsity", "pieces_source",
-           "augmented_pattern", "pivot_order", "sparse_solve_source"]
+           "assembly_source", "augmented_pattern", "pivot_order", "sparse_solve_source"]
 
 #: Bump when the generated text changes, so that cached modules are rebuilt.
-GENERATOR_VERSION = "4"
+GENERATOR_VERSION = "5"
 
 #: Threshold of the static pivots at run time: a pivot smaller than this fraction of
 #: the largest entry of its column (in the rows not yet eliminated) is refused and
@@ -361,6 +361,44 @@ def sparse_solve_source(model, order, pattern, tau=SOLVE_TAU_RUN):
     return "\n".join(lines)
 
 
+
+def assembly_source(rowptr, cols, mhat_i, mhat_j, n, nb6):
+    """Source of ``assemble(L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f)``: the numerical assembly, written out.
+
+    ``M = L^T Mhat L`` and ``f = L^T r`` with ``r = Qhat + Qhat_v - Mhat l qd``
+    (book section 3.3), over the non-zeros of ``L`` (``rowptr, cols``: compressed
+    rows) and of ``Mhat`` (``mhat_i, mhat_j``). It performs the operations of the
+    loops of :func:`scooter.backends.numba_kernels.assemble_loops` in the same
+    order, so both give the same bits; written out, the index arithmetic and the
+    loop control are gone. The entries of ``Mq`` that no term reaches are not
+    written (zero, as the caller arranges once).
+    """
+    rows = [list(cols[rowptr[i]:rowptr[i + 1]]) for i in range(nb6)]
+    lines = ["def assemble(L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f):",
+             '    """M = L^T Mhat L and f = L^T (Qhat + Qhat_v - Mhat lqd), entry by entry."""']
+    r_terms = {k: [] for k in range(nb6)}
+    m_terms = {}
+    for e, (i, j) in enumerate(zip(mhat_i, mhat_j)):
+        r_terms[i].append(f" - Mhat[{i}, {j}] * lqd[{j}]")
+        for a in rows[i]:
+            w = f"w{e}_{a}"
+            lines.append(f"    {w} = Mhat[{i}, {j}] * L[{i}, {a}]")
+            for c in rows[j]:
+                m_terms.setdefault((a, c), []).append(f" + {w} * L[{j}, {c}]")
+    for k in range(nb6):
+        lines.append(f"    r{k} = Qhat[{k}] + Qhat_v[{k}]{''.join(r_terms[k])}")
+        lines.append(f"    r[{k}] = r{k}")
+    for (a, c) in sorted(m_terms):
+        lines.append(f"    Mq[{a}, {c}] = 0.0{''.join(m_terms[(a, c)])}")
+    f_terms = {a: [] for a in range(n)}
+    for k in range(nb6):
+        for a in rows[k]:
+            f_terms[a].append(f" + L[{k}, {a}] * r{k}")
+    for a in range(n):
+        lines.append(f"    f[{a}] = 0.0{''.join(f_terms[a])}")
+    return "\n".join(lines)
+
+
 def pieces_source(model):
     """Source text of the generated part of a fast-backend module for ``model``.
 
@@ -378,7 +416,9 @@ def pieces_source(model):
     * ``sparse_solve(Mq, D, b)`` solves the augmented system by sparse LU in a
       static pivot order (chosen by :func:`pivot_order` on sample matrices at
       pseudo-random states), written out entry by entry; it refuses (returns
-      False) when a pivot fails the threshold test at run time.
+      False) when a pivot fails the threshold test at run time;
+    * ``assemble(L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f)`` assembles ``M`` and ``f``
+      from the body-level pieces (:func:`assembly_source`).
 
     Returns ``(source, digest)`` with ``digest`` the SHA-256 of the text.
     """
@@ -451,6 +491,8 @@ def pieces_source(model):
     pattern = augmented_pattern(model)
     order, _fill = pivot_order(pattern, _sample_matrices(model, dyn))
     solve = sparse_solve_source(model, order, pattern)
-    source = math_imports(dyn + outs) + "\n" + consts + "\n\n\n" + dyn + "\n\n\n" + outs + "\n\n\n" + solve + "\n"
+    assemble = assembly_source(rowptr, cols, mi, mj, n, nb6)
+    source = (math_imports(dyn + outs) + "\n" + consts + "\n\n\n"
+              + "\n\n\n".join([dyn, outs, assemble, solve]) + "\n")
     return source, hashlib.sha256(source.encode()).hexdigest()
 

@@ -403,9 +403,21 @@ class NumbaBackend(Backend):
     def _run(self, t, q, qd, p, u, level, alpha=50.0, beta=50.0):
         ws = self._ws()
         y = np.concatenate((_f(q), _f(qd)))
-        status = self._mod.evaluate(float(t), y, _f(p), _f(u), float(alpha), float(beta),
+        p, u = _f(p), _f(u)
+        status = self._mod.evaluate(float(t), y, p, u, float(alpha), float(beta),
                                     ws.buf, level, ws.dy)
+        if status == 3:
+            self._wrong_length(y, p, u)
         return ws, status
+
+    def _wrong_length(self, y, p, u):
+        """Raise the ValueError that names the argument of the wrong length."""
+        for name, value, size in (("the state y", y, self._n2),
+                                  ("the parameter vector p", p, len(self.model.parameters)),
+                                  ("the input vector u", u, len(self.model.inputs))):
+            if np.size(value) != size:
+                raise ValueError(f"{name} must have {size} entries, got {np.size(value)}")
+        raise ValueError("an argument has the wrong length")
 
     # -- hooks -------------------------------------------------------------------------------
     def mass_matrix_and_forces(self, t, q, qd, p, u):
@@ -442,18 +454,24 @@ class NumbaBackend(Backend):
         return ws.x[:n].copy(), ws.x[n:].copy()
 
     def rhs(self, t, y, p, u, alpha=50.0, beta=50.0):
-        n2 = self._n2
-        if len(y) != n2:
-            raise ValueError(f"the state y must have {n2} entries, got {len(y)}")
-        dy = np.empty(n2)
-        buf = self._ws().buf
+        # the hot path of every integrator outside the compiled run: each line is timed
+        # (make bench, "one RHS"); the lengths are checked inside evaluate (status 3)
+        try:
+            buf = self._tls.buf
+        except AttributeError:
+            buf = self._tls.buf = self._ws().buf
+        dy = np.empty(self._n2)
         try:  # the fast path: float64 arrays and floats, as compiled
             status = self._evaluate(t, y, p, u, alpha, beta, buf, 2, dy)
         except TypeError:  # anything else is converted (numba does not compile anew)
-            status = self._mod.evaluate(float(t), _f(y), _f(p), _f(u), float(alpha),
-                                        float(beta), buf, 2, dy)
-        if status == 1:
-            raise np.linalg.LinAlgError("Singular matrix")
+            y, p, u = _f(y), _f(p), _f(u)
+            status = self._mod.evaluate(float(t), y, p, u, float(alpha), float(beta), buf, 2,
+                                        dy)
+        if status:
+            if status == 1:
+                raise np.linalg.LinAlgError("Singular matrix")
+            if status == 3:
+                self._wrong_length(y, p, u)
         return dy
 
     def residuals(self, t, q, qd, p, u):

@@ -89,16 +89,17 @@ def workspace(buf):
     return (L, lqd, Mhat, Qhat, Qhat_v, r, C, D, E, Ddot_qd, Edot, Mq, f, A, b)
 
 
-def assemble_mass_and_forces(ws):
+def assemble_loops(L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f):
     """``M = L^T Mhat L`` and ``f = L^T (Qhat + Qhat_v - Mhat l qd)`` over the non-zeros.
 
     For each non-zero ``Mhat[i, j]`` the outer product of the non-zeros of rows
     ``i`` and ``j`` of ``L`` is added to ``M`` (book section 3.3, assembled as the
-    thesis' integration file does rather than expanded symbolically). Writing
-    these sums out term by term saves about 0.4 us per call but costs about
-    25 s more compilation, so the loops stay.
+    thesis' integration file does rather than expanded symbolically). With the
+    native pieces the generated ``assemble`` does the same operations in the same
+    order, written out (:func:`scooter.backends.codegen.assembly_source`); these
+    loops serve when numba compiles the pieces, for which the written-out sums
+    would cost far more compilation than they save at run time.
     """
-    L, lqd, Mhat, Qhat, Qhat_v, r, C, D, E, Ddot_qd, Edot, Mq, f, A, b = ws
     for k in range(NB6):
         r[k] = Qhat[k] + Qhat_v[k]
     for a in range(N):
@@ -123,12 +124,14 @@ def assemble_mass_and_forces(ws):
             f[a] += L[k, a] * rk
 
 
-def augmented_system(qd, alpha, beta, ws):
+def augmented_system(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b):
     """Fill ``A = [[M, D^T], [D, 0]]`` and ``b = [f; gamma]`` (book section 5.3).
 
-    ``gamma = -Ddot qd - Edot - 2 alpha (D qd + E) - beta^2 [C; 0]``.
+    ``gamma = -Ddot qd - Edot - 2 alpha (D qd + E) - beta^2 [C; 0]``. The kernels pass
+    the arrays they use, not the workspace's tuple: at the kernels' optimisation
+    level a helper is called, not inlined, and a tuple of 15 arrays is copied at
+    every call.
     """
-    L, lqd, Mhat, Qhat, Qhat_v, r, C, D, E, Ddot_qd, Edot, Mq, f, A, b = ws
     for i in range(N):
         for j in range(N):
             A[i, j] = Mq[i, j]
@@ -148,9 +151,8 @@ def augmented_system(qd, alpha, beta, ws):
         b[N + i] = g
 
 
-def rhs_vector(qd, alpha, beta, ws):
+def rhs_vector(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b):
     """Only ``b = [f; gamma]`` of :func:`augmented_system` (the sparse solve reads ``Mq, D``)."""
-    L, lqd, Mhat, Qhat, Qhat_v, r, C, D, E, Ddot_qd, Edot, Mq, f, A, b = ws
     for i in range(N):
         b[i] = f[i]
     for i in range(M):
@@ -163,18 +165,17 @@ def rhs_vector(qd, alpha, beta, ws):
         b[N + i] = g
 
 
-def solve_augmented(qd, alpha, beta, ws, row):
+def solve_augmented(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b, row):
     """``[qdd; lambda]`` into ``b``: the generated sparse LU, else dense LU; False if singular.
 
     ``sparse_solve`` (static pivot order, see :func:`scooter.backends.codegen.pivot_order`)
     refuses a pivot that is zero or small against its column; then ``A`` is
     filled and solved with partial pivoting, which also decides singularity.
     """
-    L, lqd, Mhat, Qhat, Qhat_v, r, C, D, E, Ddot_qd, Edot, Mq, f, A, b = ws
-    rhs_vector(qd, alpha, beta, ws)
+    rhs_vector(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b)
     if sparse_solve(Mq, D, b):
         return True
-    augmented_system(qd, alpha, beta, ws)
+    augmented_system(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b)
     return lu_solve(A, b, row)
 
 
@@ -229,17 +230,20 @@ def evaluate(t, y, p, u, alpha, beta, buf, level, dy):
     Level 0: the body-level pieces (``C, D, E, Ddot qd, Edot``, ...); 1: also
     ``M`` and ``Q + Qv``; 2: also the augmented solve, leaving ``[qdd; lambda]``
     in ``b`` and ``dy = [qd; qdd]``. Returns 0 on success, 1 for a singular
-    matrix, 2 for non-finite results.
+    matrix, 2 for non-finite results, 3 when ``y``, ``p``, ``u`` or ``dy`` has the
+    wrong length (nothing is read then: the pieces do not check their indices).
     """
+    if y.size != 2 * N or p.size != NP or u.size != NU or dy.size != 2 * N:
+        return 3
     q = y[:N]
     qd = y[N:]
-    ws = workspace(buf)
-    L, lqd, Mhat, Qhat, Qhat_v, r, C, D, E, Ddot_qd, Edot, Mq, f, A, b = ws
+    L, lqd, Mhat, Qhat, Qhat_v, r, C, D, E, Ddot_qd, Edot, Mq, f, A, b = workspace(buf)
     eval_dynamics(t, q, qd, p, u, L, lqd, Mhat, Qhat, Qhat_v, C, D, E, Ddot_qd, Edot)
     if level >= 1:
-        assemble_mass_and_forces(ws)
+        assemble(L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f)
     if level >= 2:
-        if not solve_augmented(qd, alpha, beta, ws, buf[buf.size - (N + M):]):
+        if not solve_augmented(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b,
+                               buf[buf.size - (N + M):]):
             return 1
         for i in range(N):
             dy[i] = qd[i]
@@ -356,11 +360,12 @@ def rhs_c(t, y_p, dy_p, lam_p, p_p, spec_p, n_spec, alpha, beta, buf_p, row_p, u
     controlled_inputs(t, y, carray(spec_p, (n_spec,)), u)
     q = y[:N]
     qd = y[N:]
-    ws = workspace(carray(buf_p, (buffer_size(),)))
-    L, lqd, Mhat, Qhat, Qhat_v, r, C, D, E, Ddot_qd, Edot, Mq, f, A, b = ws
+    L, lqd, Mhat, Qhat, Qhat_v, r, C, D, E, Ddot_qd, Edot, Mq, f, A, b = workspace(
+        carray(buf_p, (buffer_size(),)))
     eval_dynamics(t, q, qd, p, u, L, lqd, Mhat, Qhat, Qhat_v, C, D, E, Ddot_qd, Edot)
-    assemble_mass_and_forces(ws)
-    if not solve_augmented(qd, alpha, beta, ws, carray(row_p, (N + M,))):
+    assemble(L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f)
+    if not solve_augmented(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b,
+                           carray(row_p, (N + M,))):
         return 1
     status = 0
     for i in range(N):
@@ -632,7 +637,7 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
 #: numba links a callee's code into every caller and optimises it again there,
 #: so the call chains are kept short: only ``evaluate`` and ``rhs_c`` call the
 #: large generated ``eval_dynamics`` and the solve, each directly.
-KERNELS = ((buffer_size, "entry"), (workspace, "entry"), (assemble_mass_and_forces, "helper"),
+KERNELS = ((buffer_size, "entry"), (workspace, "entry"), (assemble_loops, "helper"),
            (augmented_system, "helper"), (rhs_vector, "helper"), (lu_solve, "helper"),
            (solve_augmented, "helper"), (evaluate, "entry"), (outputs, "entry"),
            (scenario_inputs, "helper"), (controlled_inputs, "helper"), (inputs_at, "entry"),

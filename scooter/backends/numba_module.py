@@ -124,7 +124,7 @@ def generated_module_path(model, native=None, opt=None) -> Path:
 
 
 #: The generated functions that :mod:`~scooter.backends.native` compiles straight to LLVM.
-NATIVE_PIECES = ("eval_dynamics", "eval_outputs", "sparse_solve")
+NATIVE_PIECES = ("eval_dynamics", "eval_outputs", "sparse_solve", "assemble")
 _TEXT_PREFIX = "_text_"
 
 
@@ -135,7 +135,7 @@ def piece_shapes(sizes) -> dict:
     return dict(q=(N,), qd=(N,), p=(NP,), u=(NU,), L=(NB6, N), lqd=(NB6,), Mhat=(NB6, NB6),
                 Qhat=(NB6,), Qhat_v=(NB6,), C=(MH,), D=(M, N), E=(M,), Ddot_qd=(M,),
                 Edot=(M,), positions=(K, 3), rotations=(K, 3, 3), points=(NPT, 3),
-                potential=(1,), Mq=(N, N), b=(N + M,))
+                potential=(1,), Mq=(N, N), b=(N + M,), r=(NB6,), f=(N,))
 
 
 def _sizes(tree) -> dict:
@@ -216,11 +216,26 @@ def _native_pieces(pieces, key):
     return "\n".join(keep).rstrip() + "\n\n\n" + "\n\n".join(wrappers), texts
 
 
+def _assembly_by_loops(pieces) -> str:
+    """``pieces`` with the written-out ``assemble`` replaced by a call of the kernel
+    :func:`~scooter.backends.numba_kernels.assemble_loops` (same operations, same
+    order): numba would take far longer to compile the written-out sums than the
+    native translator does."""
+    tree = ast.parse(pieces)
+    node = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "assemble")
+    lines = pieces.split("\n")
+    args = ", ".join(a.arg for a in node.args.args)
+    loops = [f"def assemble({args}):",
+             '    """M and f by the loops of assemble_loops (the pieces are compiled by numba)."""',
+             f"    assemble_loops({args})"]
+    return "\n".join(lines[:node.lineno - 1] + loops + lines[node.end_lineno:])
+
+
 def module_text(model, key, native=None, opt=None) -> str:
     """The full text of the generated module, ending with its checksum line.
 
-    With :func:`native_requested`, the pieces ``eval_dynamics``, ``eval_outputs``
-    and ``sparse_solve`` stay in the module as plain functions (``_text_...``, not
+    With :func:`native_requested`, the pieces ``eval_dynamics``, ``eval_outputs``,
+    ``sparse_solve`` and ``assemble`` stay in the module as plain functions (``_text_...``, not
     compiled by numba) and numba compiles small wrappers that call their native
     code instead; ``NATIVE`` in the module says which.
     """
@@ -233,6 +248,8 @@ def module_text(model, key, native=None, opt=None) -> str:
         except _native.Unsupported as exc:
             print(f"scooter: the generated pieces of model {model.name!r} cannot go straight to "
                   f"LLVM ({exc}); numba compiles them", file=sys.stderr)
+    if not is_native:
+        pieces = _assembly_by_loops(pieces)
     pieces = pieces.replace("\ndef ", "\n" + _DECORATORS["generated"] + "\ndef ")
     pieces = f"NATIVE = {is_native}\nKERNEL_OPT = {kernel_opt(opt)}\n" + pieces
     if texts:
