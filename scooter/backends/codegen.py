@@ -23,7 +23,7 @@ own numerical kernels. Nothing here imports numba.
 ...                       {"q": q}, ["q", "out"]))
 def f(q, out):
     x0 = math.sin(q[0])
-    out[0] = x0*x0 + x0
+    out[0] = x0 + x0*x0
 """
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ __all__ = ["GENERATOR_VERSION", "PiecePrinter", "function_source", "sparsity", "
            "assembly_source", "augmented_pattern", "pivot_order", "sparse_solve_source"]
 
 #: Bump when the generated text changes, so that cached modules are rebuilt.
-GENERATOR_VERSION = "5"
+GENERATOR_VERSION = "6"
 
 #: Threshold of the static pivots at run time: a pivot smaller than this fraction of
 #: the largest entry of its column (in the rows not yet eliminated) is refused and
@@ -55,11 +55,15 @@ class PiecePrinter(PythonCodePrinter):
 
     ``names`` maps argument symbols to the text that reads them (``q[3]``, ``p[17]``,
     ``t``); everything else prints as :class:`~sympy.printing.pycode.PythonCodePrinter`
-    does (``math.sin``, ``math.pi``, ``x**2``).
+    does (``math.sin``, ``math.pi``, ``x**2``). Terms are printed in sympy's own order of
+    the arguments (``order="none"``: deterministic, and it skips sorting the terms of
+    every sum for display, which the profile of the generation showed as its second cost
+    after ``sympy.cse``).
     """
 
     def __init__(self, names):
-        super().__init__({"fully_qualified_modules": True, "standard": "python3"})
+        super().__init__({"fully_qualified_modules": True, "standard": "python3",
+                          "order": "none"})
         self._names = names
 
     def _print_Symbol(self, expr):
