@@ -637,7 +637,7 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
 #: numba links a callee's code into every caller and optimises it again there,
 #: so the call chains are kept short: only ``evaluate`` and ``rhs_c`` call the
 #: large generated ``eval_dynamics`` and the solve, each directly.
-KERNELS = ((buffer_size, "entry"), (workspace, "entry"), (assemble_loops, "helper"),
+KERNELS = ((buffer_size, "entry"), (workspace, "helper"), (assemble_loops, "helper"),
            (augmented_system, "helper"), (rhs_vector, "helper"), (lu_solve, "helper"),
            (solve_augmented, "helper"), (evaluate, "entry"), (outputs, "entry"),
            (scenario_inputs, "helper"), (controlled_inputs, "helper"), (inputs_at, "entry"),

@@ -61,7 +61,6 @@ def entry_calls(mod) -> dict:
 
     return {
         "buffer_size": lambda: mod.buffer_size(),
-        "workspace": lambda: mod.workspace(buf()),
         "rhs_c": lambda: mod.rhs_c(),
         "inputs_at": lambda: mod.inputs_at(0.0, y, spec, u.copy()),
         "outputs": lambda: mod.outputs(q, p, np.zeros((k, 3)), np.zeros((k, 3, 3)),
