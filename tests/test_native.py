@@ -6,6 +6,7 @@ must refuse what it does not know (the backend then compiles the pieces with
 numba), and its cache must never load damaged machine code.
 """
 import math
+import re
 
 import numba
 import numpy as np
@@ -201,7 +202,8 @@ def test_a_piece_it_cannot_translate_falls_back_to_numba(monkeypatch):
     assert "NATIVE = True" in text and "def _text_eval_dynamics(" in text
     lines = text.splitlines()
     texts = [i for i, line in enumerate(lines) if line.startswith("def _text_")]
-    assert len(texts) == 4 and not any(lines[i - 1].startswith("@") for i in texts)
+    assert len(texts) == len(numba_module.NATIVE_PIECES)
+    assert not any(lines[i - 1].startswith("@") for i in texts)
 
 
 def test_native_and_numba_pieces_agree_on_the_rolling_disc():
@@ -267,11 +269,12 @@ def test_no_second_process_when_switched_off_or_cached(monkeypatch, tmp_path):
     assert pc.parallel_compile()
 
 
-def test_the_written_out_assembly_is_the_loops_to_the_last_bit():
-    """``assemble`` (generated, straight-line) and ``assemble_loops`` (the kernel used when
-    numba compiles the pieces) do the same operations in the same order: same bits, on
-    the bicycle, whose frame and fork have off-diagonal inertia (``Mhat[i, j]``, ``i != j``).
-    Both equal the dense ``L^T Mhat L`` and ``L^T (Qhat + Qhat_v - Mhat lqd)`` to rounding."""
+def test_the_written_out_assembly_and_right_side_are_the_loops_to_the_last_bit():
+    """``assemble`` and ``right_side`` (generated, straight-line) and their kernels of loops
+    (used when numba compiles the pieces) do the same operations in the same order: same
+    bits, on the bicycle, whose frame and fork have off-diagonal inertia (``Mhat[i, j]``,
+    ``i != j``). They equal the dense ``L^T Mhat L``, ``L^T (Qhat + Qhat_v - Mhat lqd)`` and
+    ``gamma = -Ddot qd - Edot - 2 alpha (D qd + E) - beta^2 [C; 0]`` to rounding."""
     import inspect
 
     from scooter.backends import codegen, numba_kernels
@@ -279,7 +282,8 @@ def test_the_written_out_assembly_is_the_loops_to_the_last_bit():
     source, _ = codegen.pieces_source(bicycle_model())
     space = {"math": math, "np": np}
     exec(source, space)  # noqa: S102 - our own generated text
-    exec(inspect.getsource(numba_kernels.assemble_loops), space)  # noqa: S102
+    for kernel in (numba_kernels.assemble_loops, numba_kernels.right_side_loops):
+        exec(inspect.getsource(kernel), space)  # noqa: S102
     n, nb6 = space["N"], space["NB6"]
     assert any(i != j for i, j in zip(space["MHAT_I"], space["MHAT_J"]))
     rng = np.random.default_rng(3)
@@ -300,3 +304,22 @@ def test_the_written_out_assembly_is_the_loops_to_the_last_bit():
     assert np.array_equal(M1, M2) and np.array_equal(f1, f2)
     assert np.allclose(M1, L.T @ Mhat @ L, rtol=1e-13, atol=1e-13)
     assert np.allclose(f1, L.T @ (Qhat + Qhat_v - Mhat @ lqd), rtol=1e-13, atol=1e-13)
+
+    m, mh = space["M"], space["MH"]
+    text = source[source.index("def right_side("):]
+    text = text[:text.index("\ndef ")]
+    D = np.zeros((m, n))             # random on the pattern the generated text reads
+    for i, j in {tuple(map(int, ij)) for ij in re.findall(r"D\[(\d+), (\d+)\]", text)}:
+        D[i, j] = rng.normal()
+    assert np.count_nonzero(D) > m
+    qd, E, Ddot_qd, Edot = rng.normal(size=n), *rng.normal(size=(3, m))
+    C = rng.normal(size=mh)
+    sides = []
+    for name in ("right_side", "right_side_loops"):
+        b = np.zeros(n + m)
+        space[name](qd, 7.0, 11.0, C, D, E, Ddot_qd, Edot, f1, b)
+        sides.append(b)
+    assert np.array_equal(sides[0], sides[1])
+    expected = np.concatenate([f1, -Ddot_qd - Edot - 14.0 * (D @ qd + E)
+                               - 121.0 * np.concatenate([C, np.zeros(m - mh)])])
+    np.testing.assert_allclose(sides[0], expected, rtol=1e-13, atol=1e-13)

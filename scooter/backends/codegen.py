@@ -36,10 +36,10 @@ import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
 __all__ = ["GENERATOR_VERSION", "PiecePrinter", "function_source", "sparsity", "pieces_source",
-           "assembly_source", "augmented_pattern", "pivot_order", "sparse_solve_source"]
+           "assembly_source", "right_side_source", "augmented_pattern", "pivot_order", "sparse_solve_source"]
 
 #: Bump when the generated text changes, so that cached modules are rebuilt.
-GENERATOR_VERSION = "6"
+GENERATOR_VERSION = "7"
 
 #: Threshold of the static pivots at run time: a pivot smaller than this fraction of
 #: the largest entry of its column (in the rows not yet eliminated) is refused and
@@ -403,6 +403,27 @@ def assembly_source(rowptr, cols, mhat_i, mhat_j, n, nb6):
     return "\n".join(lines)
 
 
+
+def right_side_source(d_rows, n, mh):
+    """Source of ``right_side(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b)``: ``b = [f; gamma]``.
+
+    ``gamma = -Ddot qd - Edot - 2 alpha (D qd + E) - beta^2 [C; 0]`` (book section 5.3),
+    ``D qd`` over the non-zeros of each row of ``D`` (``d_rows[i]``: its columns), in
+    the order of the loop of :func:`scooter.backends.numba_kernels.right_side_loops`
+    (which also adds the structural zeros: ``v + 0.0 * qd[j]`` is ``v``).
+    """
+    lines = ["def right_side(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b):",
+             '    """b = [f; gamma], gamma = -Ddot qd - Edot - 2 alpha (D qd + E) - beta^2 [C; 0]."""']
+    for i in range(n):
+        lines.append(f"    b[{i}] = f[{i}]")
+    for i, cols in enumerate(d_rows):
+        terms = "".join(f" + D[{i}, {j}] * qd[{j}]" for j in cols)
+        lines.append(f"    v{i} = E[{i}]{terms}")
+        hol = f" - beta * beta * C[{i}]" if i < mh else ""
+        lines.append(f"    b[{n + i}] = -Ddot_qd[{i}] - Edot[{i}] - 2.0 * alpha * v{i}{hol}")
+    return "\n".join(lines)
+
+
 def pieces_source(model):
     """Source text of the generated part of a fast-backend module for ``model``.
 
@@ -422,7 +443,9 @@ def pieces_source(model):
       pseudo-random states), written out entry by entry; it refuses (returns
       False) when a pivot fails the threshold test at run time;
     * ``assemble(L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f)`` assembles ``M`` and ``f``
-      from the body-level pieces (:func:`assembly_source`).
+      from the body-level pieces (:func:`assembly_source`);
+    * ``right_side(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b)`` the augmented
+      system's right-hand side with the Baumgarte terms (:func:`right_side_source`).
 
     Returns ``(source, digest)`` with ``digest`` the SHA-256 of the text.
     """
@@ -496,7 +519,10 @@ def pieces_source(model):
     order, _fill = pivot_order(pattern, _sample_matrices(model, dyn))
     solve = sparse_solve_source(model, order, pattern)
     assemble = assembly_source(rowptr, cols, mi, mj, n, nb6)
+    D = sp.Matrix.vstack(sp.Matrix(model.Cq), sp.Matrix(model.B))
+    d_rows = [[j for j in range(D.cols) if D[i, j] != 0] for i in range(D.rows)]
+    right = right_side_source(d_rows, n, mh)
     source = (math_imports(dyn + outs) + "\n" + consts + "\n\n\n"
-              + "\n\n\n".join([dyn, outs, assemble, solve]) + "\n")
+              + "\n\n\n".join([dyn, outs, assemble, right, solve]) + "\n")
     return source, hashlib.sha256(source.encode()).hexdigest()
 

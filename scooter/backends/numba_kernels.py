@@ -151,8 +151,12 @@ def augmented_system(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b):
         b[N + i] = g
 
 
-def rhs_vector(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b):
-    """Only ``b = [f; gamma]`` of :func:`augmented_system` (the sparse solve reads ``Mq, D``)."""
+def right_side_loops(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b):
+    """Only ``b = [f; gamma]`` of :func:`augmented_system` (the sparse solve reads ``Mq, D``).
+
+    The module's ``right_side``: with the native pieces it is generated over the
+    non-zeros of ``D`` (:func:`scooter.backends.codegen.right_side_source`), else it
+    calls these loops."""
     for i in range(N):
         b[i] = f[i]
     for i in range(M):
@@ -172,7 +176,7 @@ def solve_augmented(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b, row):
     refuses a pivot that is zero or small against its column; then ``A`` is
     filled and solved with partial pivoting, which also decides singularity.
     """
-    rhs_vector(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b)
+    right_side(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b)
     if sparse_solve(Mq, D, b):
         return True
     augmented_system(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b)
@@ -638,7 +642,7 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
 #: so the call chains are kept short: only ``evaluate`` and ``rhs_c`` call the
 #: large generated ``eval_dynamics`` and the solve, each directly.
 KERNELS = ((buffer_size, "entry"), (workspace, "helper"), (assemble_loops, "helper"),
-           (augmented_system, "helper"), (rhs_vector, "helper"), (lu_solve, "helper"),
+           (augmented_system, "helper"), (right_side_loops, "helper"), (lu_solve, "helper"),
            (solve_augmented, "helper"), (evaluate, "entry"), (outputs, "entry"),
            (scenario_inputs, "helper"), (controlled_inputs, "helper"), (inputs_at, "entry"),
            (rhs_c, "cfunc"), (rms_norm_scaled, "helper"), (fall_events, "helper"),

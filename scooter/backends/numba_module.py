@@ -124,7 +124,7 @@ def generated_module_path(model, native=None, opt=None) -> Path:
 
 
 #: The generated functions that :mod:`~scooter.backends.native` compiles straight to LLVM.
-NATIVE_PIECES = ("eval_dynamics", "eval_outputs", "sparse_solve", "assemble")
+NATIVE_PIECES = ("eval_dynamics", "eval_outputs", "sparse_solve", "assemble", "right_side")
 _TEXT_PREFIX = "_text_"
 
 
@@ -216,27 +216,33 @@ def _native_pieces(pieces, key):
     return "\n".join(keep).rstrip() + "\n\n\n" + "\n\n".join(wrappers), texts
 
 
-def _assembly_by_loops(pieces) -> str:
-    """``pieces`` with the written-out ``assemble`` replaced by a call of the kernel
-    :func:`~scooter.backends.numba_kernels.assemble_loops` (same operations, same
-    order): numba would take far longer to compile the written-out sums than the
-    native translator does."""
-    tree = ast.parse(pieces)
-    node = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "assemble")
+#: The generated pieces that numba would take far longer to compile, written out, than the
+#: native translator does: with numba-compiled pieces each calls its kernel of loops
+#: instead (same operations in the same order).
+BY_LOOPS = {"assemble": "assemble_loops", "right_side": "right_side_loops"}
+
+
+def _pieces_by_loops(pieces) -> str:
+    """``pieces`` with the written-out functions of :data:`BY_LOOPS` replaced by calls of
+    their kernels of loops (:mod:`~scooter.backends.numba_kernels`)."""
     lines = pieces.split("\n")
-    args = ", ".join(a.arg for a in node.args.args)
-    loops = [f"def assemble({args}):",
-             '    """M and f by the loops of assemble_loops (the pieces are compiled by numba)."""',
-             f"    assemble_loops({args})"]
-    return "\n".join(lines[:node.lineno - 1] + loops + lines[node.end_lineno:])
+    nodes = [n for n in ast.parse(pieces).body
+             if isinstance(n, ast.FunctionDef) and n.name in BY_LOOPS]
+    for node in sorted(nodes, key=lambda n: -n.lineno):
+        args = ", ".join(a.arg for a in node.args.args)
+        loops = [f"def {node.name}({args}):",
+                 f'    """By the loops of {BY_LOOPS[node.name]} (the pieces are compiled by numba)."""',
+                 f"    {BY_LOOPS[node.name]}({args})"]
+        lines[node.lineno - 1:node.end_lineno] = loops
+    return "\n".join(lines)
 
 
 def module_text(model, key, native=None, opt=None) -> str:
     """The full text of the generated module, ending with its checksum line.
 
-    With :func:`native_requested`, the pieces ``eval_dynamics``, ``eval_outputs``,
-    ``sparse_solve`` and ``assemble`` stay in the module as plain functions (``_text_...``, not
-    compiled by numba) and numba compiles small wrappers that call their native
+    With :func:`native_requested`, the pieces of :data:`NATIVE_PIECES` stay in the module
+    as plain functions (``_text_...``, not compiled by numba) and numba compiles small
+    wrappers that call their native
     code instead; ``NATIVE`` in the module says which.
     """
     pieces, _digest = pieces_source(model)
@@ -249,7 +255,7 @@ def module_text(model, key, native=None, opt=None) -> str:
             print(f"scooter: the generated pieces of model {model.name!r} cannot go straight to "
                   f"LLVM ({exc}); numba compiles them", file=sys.stderr)
     if not is_native:
-        pieces = _assembly_by_loops(pieces)
+        pieces = _pieces_by_loops(pieces)
     pieces = pieces.replace("\ndef ", "\n" + _DECORATORS["generated"] + "\ndef ")
     pieces = f"NATIVE = {is_native}\nKERNEL_OPT = {kernel_opt(opt)}\n" + pieces
     if texts:
