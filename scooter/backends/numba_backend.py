@@ -67,7 +67,7 @@ from .parallel_compile import stop_second_process
 __all__ = ["NumbaBackend", "KERNELS", "generated_module_path", "ensure_module_file", "module_key",
            "module_text", "MODULE_PREFIX"]
 
-_SECOND_NAMES = " and ".join(SECOND_ENTRIES)
+_SECOND_NAMES = ", ".join(SECOND_ENTRIES[:-1]) + " and " + SECOND_ENTRIES[-1]
 
 #: Errors of a write into a cache that filled up, went read-only or lost its rights:
 #: the build goes on without saving (issue 22.2).
@@ -165,10 +165,16 @@ class NumbaBackend(Backend):
                                           else _held(entry._cache.save_overload))
             self._mod.rhs_c = entry
         t_module = time.perf_counter()
-        self._load_native()
+        helper = self._start_second_process()   # it starts Python while this one goes on
+        try:
+            self._load_native()
+        except BaseException:
+            if helper is not None:
+                stop_second_process(helper)
+            raise
         t_native = time.perf_counter()
         self._point_names = list(model.points)
-        self._compile_entry_points()
+        self._compile_entry_points(helper)
         self._tls = threading.local()
         self._n2 = 2 * self.n
         self._rhs_address = self._mod.rhs_c.address
@@ -286,7 +292,27 @@ class NumbaBackend(Backend):
                                       _arg_kinds(args, piece_shapes(_sizes(ast.parse(text)))),
                                       returns_bool)
 
-    def _compile_entry_points(self):
+    def _start_second_process(self):
+        """The second compiling process (:func:`_second_process`), or None when this one
+        compiles everything: a cache that is not writable, one core, or the second
+        process's entry points already compiled or cached. Started before the native
+        pieces are loaded, so that its Python and numba start meanwhile (it loads the
+        native machine code once this process has written it, or builds its own)."""
+        mod = self._mod
+        second_process_wait(0.0)     # a bad SCOOTER_SECOND_PROCESS_WAIT: said before the work
+        folder = self.module_path.parent / "__pycache__"
+        if not (self._cache_mode == "writable" and _parallel_compile()) or any(
+                getattr(mod, name).signatures
+                or any(folder.glob(f"{self.module_path.stem}.{name}-*.nbi"))
+                for name in SECOND_ENTRIES):
+            return None
+        helper = _second_process(self.module_path, self._key, ",".join(SECOND_ENTRIES))
+        self._helper_started = time.perf_counter()
+        if helper is not None:
+            self._say(f"compiling {_SECOND_NAMES} in a second process meanwhile")
+        return helper
+
+    def _compile_entry_points(self, helper=None):
         """Compile (or load from numba's cache) each entry point, with progress messages.
 
         With a writable cache and two or more cores, a second process compiles the
@@ -294,24 +320,14 @@ class NumbaBackend(Backend):
         time (:func:`_second_process`), while this one compiles the C-callable
         right-hand side ``rhs_c`` (the model's call tree, which ``dopri5`` calls by
         address) and the rest; this one then loads them from the cache. If that
-        process fails, this one compiles them.
+        process (``helper``, started by :meth:`_start_second_process`) fails, this one
+        compiles them.
         """
         mod = self._mod
-        calls = entry_calls(mod)
-        helper = None
-        second_process_wait(0.0)     # a bad SCOOTER_SECOND_PROCESS_WAIT: said before the work
-        folder = self.module_path.parent / "__pycache__"
-        if (self._cache_mode == "writable" and _parallel_compile() and not any(
-                getattr(mod, name).signatures
-                or any(folder.glob(f"{self.module_path.stem}.{name}-*.nbi"))
-                for name in SECOND_ENTRIES)):
-            helper = _second_process(self.module_path, self._key, ",".join(SECOND_ENTRIES))
-            self._helper_started = time.perf_counter()
-            if helper is not None:
-                self._say(f"compiling {_SECOND_NAMES} in a second process meanwhile")
         t_all = time.perf_counter()
         loaded = 0
         try:
+            calls = entry_calls(mod)
             for i, (name, call) in enumerate(calls.items(), 1):
                 if helper is not None and name in SECOND_ENTRIES:
                     helper = self._wait_for(helper, i, len(calls))
