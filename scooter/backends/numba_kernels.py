@@ -92,13 +92,11 @@ def workspace(buf):
 def assemble_loops(L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f):
     """``M = L^T Mhat L`` and ``f = L^T (Qhat + Qhat_v - Mhat l qd)`` over the non-zeros.
 
-    For each non-zero ``Mhat[i, j]`` the outer product of the non-zeros of rows
-    ``i`` and ``j`` of ``L`` is added to ``M`` (book section 3.3, assembled as the
-    thesis' integration file does rather than expanded symbolically). With the
-    native pieces the generated ``assemble`` does the same operations in the same
-    order, written out (:func:`scooter.backends.codegen.assembly_source`); these
-    loops serve when numba compiles the pieces, for which the written-out sums
-    would cost far more compilation than they save at run time.
+    For each non-zero ``Mhat[i, j]`` the outer product of the non-zeros of rows ``i``
+    and ``j`` of ``L`` is added to ``M`` (book section 3.3, as the thesis' integration
+    file does). The native ``assemble`` does the same, written out (same order, same
+    bits: :func:`scooter.backends.codegen.assembly_source`); these loops serve when
+    numba compiles the pieces (written out, they would cost numba far more to compile).
     """
     for k in range(NB6):
         r[k] = Qhat[k] + Qhat_v[k]
@@ -127,10 +125,9 @@ def assemble_loops(L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f):
 def augmented_system(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b):
     """Fill ``A = [[M, D^T], [D, 0]]`` and ``b = [f; gamma]`` (book section 5.3).
 
-    ``gamma = -Ddot qd - Edot - 2 alpha (D qd + E) - beta^2 [C; 0]``. The kernels pass
-    the arrays they use, not the workspace's tuple: at the kernels' optimisation
-    level a helper is called, not inlined, and a tuple of 15 arrays is copied at
-    every call.
+    ``gamma = -Ddot qd - Edot - 2 alpha (D qd + E) - beta^2 [C; 0]``. Helpers take the
+    arrays they use: at the kernels' level they are called, not inlined, and the
+    workspace's tuple of 15 arrays would be copied at every call.
     """
     for i in range(N):
         for j in range(N):
@@ -152,11 +149,9 @@ def augmented_system(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b):
 
 
 def right_side_loops(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b):
-    """Only ``b = [f; gamma]`` of :func:`augmented_system` (the sparse solve reads ``Mq, D``).
-
-    The module's ``right_side``: with the native pieces it is generated over the
-    non-zeros of ``D`` (:func:`scooter.backends.codegen.right_side_source`), else it
-    calls these loops."""
+    """Only ``b = [f; gamma]`` of :func:`augmented_system` (the sparse solve reads ``Mq, D``):
+    the module's ``right_side`` when numba compiles the pieces (natively it is written out
+    over the non-zeros of ``D``, :func:`scooter.backends.codegen.right_side_source`)."""
     for i in range(N):
         b[i] = f[i]
     for i in range(M):
@@ -630,17 +625,13 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
 
 
 #: The kernels copied into the generated module, with how each is compiled:
-#: ``entry`` points are called from Python (and cached); ``helper`` functions
-#: are compiled once, without a Python wrapper, and called; the ``cfunc``
-#: :func:`rhs_c` is compiled by the backend with ``numba.cfunc`` (signature
-#: :func:`rhs_c_signature`) and called by ``dopri5`` through its address.
-#: Helpers are small: LLVM inlines them into their callers when the final module
-#: is optimised. (numba's own ``inline="always"`` copies and re-types a helper's
-#: IR at every call site: that made ``dopri5`` take as long to compile as
-#: ``evaluate``, a third of the cold start; book chapter 10, *The benchmark*.)
-#: numba links a callee's code into every caller and optimises it again there,
-#: so the call chains are kept short: only ``evaluate`` and ``rhs_c`` call the
-#: large generated ``eval_dynamics`` and the solve, each directly.
+#: ``entry`` points are called from Python (and cached); ``helper`` functions are
+#: compiled once, without a Python wrapper, and called (numba's ``inline="always"``
+#: re-types a helper at every call site: it made ``dopri5`` as slow to compile as
+#: ``evaluate``, book chapter 10); the ``cfunc`` :func:`rhs_c` (signature
+#: :func:`rhs_c_signature`) is called by ``dopri5`` through its address. numba links a
+#: callee's code into every caller and optimises it again there, so the call chains
+#: are short: only ``evaluate`` and ``rhs_c`` call the generated pieces, each directly.
 KERNELS = ((buffer_size, "entry"), (workspace, "helper"), (assemble_loops, "helper"),
            (augmented_system, "helper"), (right_side_loops, "helper"), (lu_solve, "helper"),
            (solve_augmented, "helper"), (evaluate, "entry"), (outputs, "entry"),
