@@ -13,7 +13,7 @@ prints which module imports which, read from the code::
                  simulation_options  stability_cli  stability_plots  control_cli
                  control_plots  layers  explorers
                      |
-    3 analysis/  simulate  sweeps  run  explorer_grids
+    3 analysis/  simulate  sweeps  run  explorer_grids  result_cache
                  control/  state_space  design  controllers
                  stability/  complex_step  steady_running  reduced  linearisation
                  modes  benchmark  tracking  pencil  nonlinear  shapes

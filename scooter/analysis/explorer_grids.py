@@ -17,15 +17,10 @@ dicts of numpy arrays.
 """
 from __future__ import annotations
 
-import hashlib
-import inspect
-import math
-from pathlib import Path
-
 import numpy as np
 
-from ..toolkit import cache
 from ..toolkit.constraints import baumgarte_decay
+from .result_cache import cached
 
 __all__ = ["SIGNIFICANT", "BAUMGARTE_GRID", "SCENARIO_GRID", "SCENARIO_EVERY", "STABILITY_SPEEDS",
            "MODE_SPEEDS", "MODE_PHASES", "CONTROL_GAINS", "CONTROL_SPEEDS", "CONTROL_LOCUS_SPEEDS",
@@ -90,84 +85,10 @@ def rounded(x, sig=SIGNIFICANT):
     out[ok] = np.round(x[ok] * scale) / scale
     return out
 
-def _code_digest(functions=()):
-    """SHA-256 of the package's computing layers (toolkit, models, backends, analysis) and of
-    the source of ``functions`` (the data functions of this module: not its drawing code)."""
-    root = Path(__file__).resolve().parent.parent
-    h = hashlib.sha256()
-    for layer in ("toolkit", "models", "backends", "analysis"):
-        for path in sorted((root / layer).rglob("*.py")):
-            h.update(path.relative_to(root).as_posix().encode())
-            h.update(path.read_bytes())
-    for fn in (rounded,) + tuple(functions):
-        h.update(inspect.getsource(fn).encode())
-    return h.hexdigest()
-
 def _cached(kind, parts, compute, use_cache=True, functions=()):
-    """``compute()``, stored in the package's cache under the content of the code and ``parts``.
-
-    ``functions``: the functions of this module whose source decides the result.
-    """
-    if not use_cache:
-        return compute()
-    key = cache.content_key(kind, _code_digest(functions), *parts)
-    hit = cache.load(kind, key)
-    if hit is not None:
-        return _from_json(hit)
-    data = _to_json(compute())
-    cache.store(kind, key, data)
-    return _from_json(data)     # the same types on a hit and on a miss
-
-
-def _to_json(obj):
-    """``obj`` as JSON values (the cache stores text, never pickles): arrays become
-    ``{"ndarray": shape, "dtype": ..., "data": flat list}``, non-finite floats the strings
-    ``"nan"``, ``"inf"``, ``"-inf"``; tuples become lists."""
-    if isinstance(obj, np.ndarray):
-        flat = obj.ravel().tolist()
-        if obj.dtype.kind == "f":
-            flat = [_to_json(float(x)) for x in flat]
-        elif obj.dtype.kind == "c":
-            flat = [[_to_json(z.real), _to_json(z.imag)] for z in map(complex, flat)]
-        elif obj.dtype.kind == "O":
-            flat = [_to_json(x) for x in flat]
-        return {"ndarray": list(obj.shape), "dtype": obj.dtype.str, "data": flat}
-    if isinstance(obj, dict):
-        return {str(k): _to_json(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_to_json(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return _to_json(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return repr(obj)
-    if isinstance(obj, complex):
-        return {"complex": [_to_json(obj.real), _to_json(obj.imag)]}
-    return obj
-
-
-def _from_json(obj):
-    """The inverse of :func:`_to_json`."""
-    if isinstance(obj, dict):
-        if set(obj) == {"ndarray", "dtype", "data"}:
-            dtype = np.dtype(obj["dtype"])
-            flat = obj["data"]
-            if dtype.kind == "c":
-                flat = [complex(float(z[0]), float(z[1])) for z in flat]
-            elif dtype.kind == "f":
-                flat = [float(x) for x in flat]
-            elif dtype.kind == "O":
-                out = np.empty(len(flat), dtype=object)
-                out[:] = [_from_json(x) for x in flat]
-                return out.reshape(obj["ndarray"])
-            return np.array(flat, dtype=dtype).reshape(obj["ndarray"])
-        if set(obj) == {"complex"}:
-            return complex(*(_from_json(v) for v in obj["complex"]))
-        return {k: _from_json(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_from_json(v) for v in obj]
-    if obj in ("nan", "inf", "-inf"):
-        return float(obj)
-    return obj
+    """``compute()``, cached by :func:`scooter.analysis.result_cache.cached` (the computing
+    layers' sources, ``parts`` and the source of ``functions``, this module's data functions)."""
+    return cached(kind, parts, compute, use_cache, functions)
 
 def baumgarte_data(grid=None, use_cache=True):
     """Residuals of the scooter's constant-speed run for every (alpha, beta) of the grid (book section 5.7).

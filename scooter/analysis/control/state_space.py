@@ -3,16 +3,21 @@
 Chapter 9's linearisation (:mod:`scooter.analysis.stability.linearisation`)
 extended with the input matrix ``B = df/dT_delta``, by the same complex step as
 ``A``; the benchmark's published matrices give the same pair; and the linear
-closed-loop response that a nonlinear run is checked against.
+closed-loop response that a nonlinear run is checked against. Each state space
+is cached on disk by content (:mod:`scooter.analysis.result_cache`), as chapter 9's
+linearisations are: the speed sweeps of chapter 11 compute each point once.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import threading
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import expm
+
+from ..result_cache import cached
 
 __all__ = ["LATERAL_STATES", "StateSpace", "state_space", "published_benchmark_state_space",
            "linear_response"]
@@ -52,7 +57,8 @@ def _equations(model, params):
         return _EQS[key]
 
 
-def state_space(model="scooter", speed=5.0, params=None, states=None) -> StateSpace:
+def state_space(model="scooter", speed=5.0, params=None, states=None, *,
+                use_cache=True) -> StateSpace:
     """Linearised lateral dynamics with the steer-torque input (book section 11.2).
 
     ``A`` is chapter 9's state matrix (:func:`scooter.analysis.stability.linearise`);
@@ -60,7 +66,21 @@ def state_space(model="scooter", speed=5.0, params=None, states=None) -> StateSp
     (default :data:`LATERAL_STATES`) may add the ignorable heading and lateral
     position (``psi2``, ``y2`` for the scooter) for the outer loops: their rows
     of the full state matrix are kept, and their columns feed nothing back.
+    ``use_cache``: read and write the result in the package's cache (keyed by the
+    package's sources, the parameter values, the speed and the states).
     """
+    from ..stability.steady_running import STEADY_RUNNING, _parameters
+    if not (use_cache and isinstance(model, str) and model in STEADY_RUNNING):
+        return _state_space(model, speed, params, states)
+    values = _parameters(model, params)[0]
+    parts = [model, repr(float(speed)), sorted((k, repr(float(v))) for k, v in values.items()),
+             list(states or LATERAL_STATES[model])]
+    return cached("state-space", parts, lambda: _state_space(model, speed, params, states),
+                  encode=dataclasses.asdict,
+                  decode=lambda d: StateSpace(**{**d, "states": tuple(d["states"])}))
+
+
+def _state_space(model, speed, params, states):
     from ..stability import H_STEP, linearise
     eqs = _equations(model, params)
     _mdl, _values, _spec, red = eqs

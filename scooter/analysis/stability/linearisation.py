@@ -2,15 +2,20 @@
 
 The state matrix ``A = df/dx`` of the reduced equations by the complex step,
 the ignorable states dropped after the check that nothing depends on them,
-the second-order form ``M y'' + C y' + K y = 0`` and the named modes.
+the second-order form ``M y'' + C y' + K y = 0`` and the named modes. Each
+linearisation is cached on disk by content (:mod:`scooter.analysis.result_cache`:
+the package's sources, the parameter values, the speed), so that the sweeps of
+chapters 9 and 11 are computed once.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..result_cache import cached
 from .complex_step import H_STEP
 from .modes import name_in_plane, name_lateral
 from .reduced import ReducedEquations
@@ -59,8 +64,16 @@ def _equations(model_name, params, progress):
     return model, values, spec, ReducedEquations(model, spec, p)
 
 
-def linearise(model="scooter", speed=5.0, params=None, *, progress=True, _equations_cache=None):
-    """Linearise ``model`` about upright straight running at ``speed`` (m/s).
+_TUPLES = ("state_names", "modes", "full_state_names")
+
+
+def _decoded(d):
+    return Linearisation(**{k: tuple(v) if k in _TUPLES else v for k, v in d.items()})
+
+
+def linearise(model="scooter", speed=5.0, params=None, *, progress=True, use_cache=True,
+              _equations_cache=None):
+    """Linearise ``model`` about upright straight running at ``speed`` (m/s) (book section 9.1).
 
     Parameters
     ----------
@@ -69,12 +82,25 @@ def linearise(model="scooter", speed=5.0, params=None, *, progress=True, _equati
         Forward speed ``v`` (m/s), ``>= 0``.
     params : dict or Parameters, optional
         Parameter changes (the thesis' or the benchmark's values otherwise).
+    use_cache : bool
+        Read and write the result in the package's cache (keyed by the package's
+        sources, the parameter values and the speed); ``False`` computes it afresh.
 
     Returns a :class:`Linearisation`.
     """
     if not (isinstance(speed, (int, float, np.floating)) and math.isfinite(speed) and speed >= 0):
         raise ValueError(f"speed must be a finite number >= 0 m/s, got {speed!r}")
-    eqs = _equations_cache or _equations(model, params, progress)
+    if not (use_cache and isinstance(model, str) and model in STEADY_RUNNING):
+        return _linearise(model, speed, params, progress, _equations_cache)
+    values = _equations_cache[1] if _equations_cache else _parameters(model, params)[0]
+    parts = [model, repr(float(speed)), sorted((k, repr(float(v))) for k, v in values.items())]
+    return cached("linearisation", parts,
+                  lambda: _linearise(model, speed, params, progress, _equations_cache),
+                  encode=dataclasses.asdict, decode=_decoded)
+
+
+def _linearise(model, speed, params, progress, eqs):
+    eqs = eqs or _equations(model, params, progress)
     _model, _values, spec, red = eqs
     x0 = red.reference(float(speed))
     A_full = red.jacobian(x0)
