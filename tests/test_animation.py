@@ -104,3 +104,24 @@ def test_mp4_needs_ffmpeg(result, tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="ffmpeg"):
         animation.save(result, tmp_path / "x.mp4")
     assert main(["animate", "motor", "--output", str(tmp_path / "x.mp4")]) == 2
+
+
+def test_a_cached_player_is_a_fresh_one(result, tmp_path, monkeypatch):
+    """The player comes from the cache only for the same run and options; it is the player a
+    fresh drawing makes, with an element id of its own (two players on one page)."""
+    import dataclasses
+    monkeypatch.setenv("SCOOTER_CACHE_DIR", str(tmp_path / "cache"))
+    short = dataclasses.replace(result, **{f: getattr(result, f)[:6] for f in
+                                           ("t", "q", "qd", "lam", "residual", "energy", "r",
+                                            "contact", "rotations", "u")})
+    miss = animation.to_html(short, fps=8, dpi=40)
+    hit = animation.to_html(short, fps=8, dpi=40)
+    fresh = animation.to_html(short, fps=8, dpi=40, use_cache=False)
+    ids = [animation._PLAYER_ID.search(h).group(1) for h in (miss, hit, fresh)]
+    assert len(set(ids)) == 3
+    assert miss.replace(ids[0], "ID") == hit.replace(ids[1], "ID") == fresh.replace(ids[2], "ID")
+    assert len(list((tmp_path / "cache").glob("animation-*.json"))) == 1
+    moved = dataclasses.replace(short, q=short.q + 1e-3)       # another run: another player
+    assert animation._player_key(moved, {}) != animation._player_key(short, {})
+    animation.to_html(short, fps=8, dpi=41)                    # other options: another one
+    assert len(list((tmp_path / "cache").glob("animation-*.json"))) == 2

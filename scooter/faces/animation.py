@@ -37,6 +37,7 @@ import re
 import shutil
 import tempfile
 import time
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -337,14 +338,59 @@ class AnimationHTML(str):
         return str(self)
 
 
+#: The element id of matplotlib's player (``uuid4().hex``).
+_PLAYER_ID = re.compile(r'<img id="_anim_img([0-9a-f]{32})">')
+
+
+def _player_key(result, options):
+    """The content key of a player: every array and setting of ``result`` (not its ``meta``:
+    the wall time, the step counts, which the picture does not show), the drawing options,
+    this module's source and the versions of the libraries that draw and encode the frames."""
+    import dataclasses
+    import hashlib
+    import inspect
+    from importlib import metadata
+    h = hashlib.sha256(inspect.getsource(inspect.getmodule(_player_key)).encode())
+    for lib in ("matplotlib", "pillow", "numpy"):
+        h.update(f"\0{lib}={metadata.version(lib)}".encode())
+    for f in dataclasses.fields(result):
+        if f.name == "meta":
+            continue
+        value = getattr(result, f.name)
+        h.update(f"\0{f.name}\0".encode())
+        if isinstance(value, np.ndarray):
+            h.update(f"{value.dtype.str}{value.shape}".encode())
+            h.update(np.ascontiguousarray(value).tobytes())
+        else:
+            h.update(repr(value).encode())
+    h.update(repr(sorted(options.items())).encode())
+    return h.hexdigest()
+
+
 def to_html(result, fps=12, playback=1.0, dpi=72, default_mode="loop", progress=None,
-            colors=64, **scene_kw) -> AnimationHTML:
+            colors=64, use_cache=True, **scene_kw) -> AnimationHTML:
     """The animation as a self-contained JavaScript player (what matplotlib's ``to_jshtml`` writes).
 
     The frames are embedded as palette PNG images of ``colors`` colours, so the
     page plays without a kernel or a network. ``progress(i, n)`` is called after
-    each rendered frame.
+    each rendered frame. With ``use_cache`` (and no ``progress``) the player is kept
+    in the package's cache (:mod:`scooter.toolkit.cache`) under the content of the
+    run, the options, this module's source and the drawing libraries' versions:
+    drawing the frames takes seconds, reading them back milliseconds.
     """
+    if use_cache and progress is None:
+        from ..toolkit import cache
+        options = dict(fps=fps, playback=playback, dpi=dpi, default_mode=default_mode,
+                       colors=colors, **scene_kw)
+        key = _player_key(result, options)
+        hit = cache.load("animation", key)
+        if isinstance(hit, str) and _PLAYER_ID.search(hit):
+            # a player of its own on the page: matplotlib names its elements by a fresh id
+            old = _PLAYER_ID.search(hit).group(1)
+            return AnimationHTML(hit.replace(old, uuid.uuid4().hex))
+        html = to_html(result, use_cache=False, **options)
+        cache.store("animation", key, str(html))
+        return html
     anim = animate(result, fps=fps, playback=playback, **scene_kw)
     n = len(anim.frame_indices)
     with tempfile.TemporaryDirectory() as tmp:

@@ -325,21 +325,33 @@ def _root_notes(d, k):
                       "name": f"roots-{model}"})
     return notes
 
+def _mode_points(fr):
+    """The four drawn polylines of a pose: frame, rider (none: two NaN points), wheels."""
+    rider = fr["rider"] if len(fr["rider"]) else np.full((2, 3), np.nan)
+    return [fr["frame"], rider] + list(fr["wheels"])
+
+
 def _mode_traces(fr, colour):
     import plotly.graph_objects as go
+    frame, rider, *wheels = _mode_points(fr)
     line = {"color": colour, "width": 6}
-    traces = [go.Scatter3d(x=fr["frame"][:, 0], y=fr["frame"][:, 1], z=fr["frame"][:, 2],
+    traces = [go.Scatter3d(x=frame[:, 0], y=frame[:, 1], z=frame[:, 2],
                            mode="lines+markers", line=line, marker={"size": 3, "color": colour},
                            name="frame", hoverinfo="skip")]
-    rider = fr["rider"] if len(fr["rider"]) else np.full((2, 3), np.nan)
     traces.append(go.Scatter3d(x=rider[:, 0], y=rider[:, 1], z=rider[:, 2], mode="lines+markers",
                                line={"color": "#2ca02c", "width": 8}, marker={"size": 5},
                                name="rider", hoverinfo="skip"))
-    for w, label in zip(fr["wheels"], ("rear wheel", "front wheel")):
+    for w, label in zip(wheels, ("rear wheel", "front wheel")):
         traces.append(go.Scatter3d(x=w[:, 0], y=w[:, 1], z=w[:, 2], mode="lines",
                                    line={"color": "#222", "width": 5}, name=label,
                                    hoverinfo="skip"))
     return traces
+
+
+def _typed(a):
+    """A float array as plotly's typed-array JSON (what ``Figure.to_dict`` makes of one)."""
+    return {"dtype": "f8",
+            "bdata": base64.b64encode(np.ascontiguousarray(a, dtype="<f8").tobytes()).decode()}
 
 def _mode_label(mode):
     lam = mode["eigenvalue"]
@@ -353,19 +365,20 @@ def mode_shape_figure(data=None, model="benchmark-bicycle", start=("weave", 5.0)
     """Chapter 9's mode-shape animation: a menu of speeds and modes (book section 9.8).
 
     Choosing an entry plays ``cycles`` cycles of the mode shape (plotly frames);
-    a grey copy shows the upright reference.
+    a grey copy shows the upright reference. Returns the figure as plotly's JSON dict:
+    its hundreds of frames are written as data (as ``go.Frame`` objects, validated one by
+    one, they took 3 s of the build).
     """
     import plotly.graph_objects as go
     d = data if data is not None else mode_shape_data()
     modes = d[model]
     first = next((k for k, m in enumerate(modes) if m["name"] == start[0]
                   and abs(m["speed"] - start[1]) < 1e-9), 0)
-    frames = []
-    for k, m in enumerate(modes):
-        for ph, fr in enumerate(m["frames"]):
-            # a frame carries only the coordinates: plotly keeps the traces' styles
-            frames.append(go.Frame(name=f"m{k}-p{ph}", traces=list(range(4)), data=[
-                go.Scatter3d(x=t.x, y=t.y, z=t.z) for t in _mode_traces(fr, _COLOURS[0])]))
+    # a frame carries only the coordinates: plotly keeps the traces' styles
+    frames = [{"name": f"m{k}-p{ph}", "traces": list(range(4)),
+               "data": [{"type": "scatter3d", "x": _typed(p[:, 0]), "y": _typed(p[:, 1]),
+                         "z": _typed(p[:, 2])} for p in _mode_points(fr)]}
+              for k, m in enumerate(modes) for ph, fr in enumerate(m["frames"])]
     ref_frame = modes[first]["frames"][0]
     data0 = _mode_traces(modes[first]["frames"][0], _COLOURS[0])
     allpts = np.concatenate([np.concatenate([fr["frame"]] + fr["wheels"])
@@ -378,7 +391,7 @@ def mode_shape_figure(data=None, model="benchmark-bicycle", start=("weave", 5.0)
     for tr in ref:
         tr.update(line={"color": "#cccccc", "width": 3}, name="upright (reference)",
                   showlegend=False)
-    fig = go.Figure(data=data0 + ref, frames=frames)
+    fig = go.Figure(data=data0 + ref)
     play = {"frame": {"duration": 70, "redraw": True}, "mode": "immediate",
             "transition": {"duration": 0}, "fromcurrent": False}
     buttons = [{"label": _mode_label(m), "method": "animate",
@@ -400,7 +413,7 @@ def mode_shape_figure(data=None, model="benchmark-bicycle", start=("weave", 5.0)
                "zaxis": {"title": {"text": "z (m)"}, "range": [max(lo[2] - 0.05, -0.05),
                                                                max(lo[2] - 0.05, -0.05) + 2 * half]},
                "aspectmode": "cube", "camera": {"eye": {"x": -1.3, "y": -1.5, "z": 0.7}}})
-    return fig
+    return dict(fig.to_dict(), frames=frames)
 
 # -- chapter 11 ---------------------------------------------------------------------------
 
@@ -501,7 +514,8 @@ _CONFIG = {"responsive": True, "displaylogo": False, "scrollZoom": False,
            "modeBarButtonsToRemove": ["toImage", "select2d", "lasso2d"]}
 
 def html(fig, div_id, note):
-    """The ``<div>`` of ``fig`` with a caption ``note``, drawn once the page has loaded.
+    """The ``<div>`` of ``fig`` (a plotly figure or its JSON dict) with a caption ``note``,
+    drawn once the page has loaded.
 
     The figure travels as JSON (``<script type="application/json">``, which the browser
     does not run as a script) beside an empty ``plotly-graph-div``; the book's
@@ -510,8 +524,9 @@ def html(fig, div_id, note):
     not wait for the library and the drawing).
     """
     import plotly.io as pio
-    spec = pio.to_json(_float32(fig.to_dict()), validate=False).replace("</", "<\\/")  # never ends the <script>
-    height = fig.layout.height or 450
+    fig = fig if isinstance(fig, dict) else fig.to_dict()     # a figure, or its JSON dict
+    spec = pio.to_json(_float32(fig), validate=False).replace("</", "<\\/")  # never ends the <script>
+    height = fig["layout"].get("height") or 450
     config = _json.dumps(_CONFIG)
     return Explorer(f'<div class="scooter-explorer" id="{div_id}-box">'
                     f'<p class="scooter-explorer-note">{_html.escape(note)}</p>'
