@@ -104,7 +104,8 @@ def baumgarte_figure(data=None):
     from plotly.subplots import make_subplots
     d = data if data is not None else baumgarte_data()
     A, B = list(d["alpha"]), list(d["beta"])
-    fig = make_subplots(rows=3, cols=1, vertical_spacing=0.09, subplot_titles=(
+    # the spacing keeps each panel's time axis title clear of the next panel's title
+    fig = make_subplots(rows=3, cols=1, vertical_spacing=0.13, subplot_titles=(
         "decay: C'' + 2αC' + β²C = 0", "scooter: largest holonomic |C|",
         "scooter: largest nonholonomic |B q̇|"))
     floor = 1e-18
@@ -140,7 +141,7 @@ def baumgarte_figure(data=None):
                              "hoverinfo": ["x+y+name" if o else "skip" for o in on],
                              "showlegend": [o and (m % 3 == 0) for m, o in enumerate(on)]}, idx])
     beta_steps = [[{"visible": [k == j for k in beta_of]}, idx] for j in range(len(B))]
-    _layout(fig, 900)
+    _layout(fig, 1000)
     fig.update_xaxes(title_text="time t (s)")
     fig.update_yaxes(title_text="C / C₀ (-)", row=1, col=1)
     fig.update_yaxes(title_text="|C| (m or rad)", type="log", exponentformat="power", row=2, col=1,
@@ -148,8 +149,8 @@ def baumgarte_figure(data=None):
     fig.update_yaxes(title_text="|B q̇| (m/s)", type="log", exponentformat="power", row=3, col=1,
                      range=[-17, -2])
     fig.update_layout(sliders=[_slider("α", "1/s", A, alpha_steps, a_init, y=0.0),
-                               _slider("β", "1/s", B, beta_steps, b_init, y=-0.1)],
-                      margin={"t": 90, "b": 200})
+                               _slider("β", "1/s", B, beta_steps, b_init, y=-0.16)],
+                      legend={"y": 1.05}, margin={"t": 130, "b": 250})
     return fig
 
 # -- chapter 8 ----------------------------------------------------------------------------
@@ -205,7 +206,9 @@ def scenario_figure(data=None, scenario="motor"):
         sd = d[name]
         steps = [[{"visible": [owner[k] == s and level[k] == i for k in everything]}, everything]
                  for i in range(len(sd["values"]))]
-        sl = _slider(sd["label"], sd["unit"], sd["values"], steps, _thesis_index(name, sd))
+        # below the time axis' title: on a phone the long value label reaches under it
+        sl = _slider(sd["label"], sd["unit"], sd["values"], steps, _thesis_index(name, sd),
+                     y=-0.045)
         sl["visible"] = s == 0
         sliders.append(sl)
     buttons = []
@@ -216,7 +219,7 @@ def scenario_figure(data=None, scenario="motor"):
         show[f"sliders[{s}].active"] = thesis
         buttons.append({"label": name, "method": "update", "args": [{"visible": vis}, show]})
     _layout(fig, 860)
-    fig.update_layout(sliders=sliders, margin={"t": 110, "b": 100},
+    fig.update_layout(sliders=sliders, margin={"t": 110, "b": 130},
                       updatemenus=[{"type": "dropdown", "buttons": buttons, "active": 0,
                                     "x": -0.12, "xanchor": "left", "y": 1.1, "yanchor": "bottom",
                                     "pad": {"r": 4, "t": 4}, "font": {"size": 13}}],
@@ -268,8 +271,11 @@ def root_locus_figure(data=None, speed=5.0):
             fig.add_trace(go.Scatter(
                 x=lam.real, y=lam.imag, mode="markers+text", visible=k == k0,
                 marker={"size": 11, "color": colours, "line": {"width": 1, "color": "#000"}},
-                text=[n if z.imag >= 0 else "" for n, z in zip(names, lam)],
-                textposition=_label_positions(lam), hovertext=texts, hoverinfo="text",
+                # a root beyond the axes is not drawn: nor is its name (the note lists it)
+                text=[n if z.imag >= 0 and _inside(z, _LOCUS_IM[model]) else ""
+                      for n, z in zip(names, lam)],
+                textposition=_label_positions(lam, _LOCUS_RE, _LOCUS_IM[model]),
+                hovertext=texts, hoverinfo="text",
                 name=f"{label} at {_fmt(v, 'm/s')}", showlegend=False,
                 meta={"grid": [model, float(v)], "names": list(names)}), row=row, col=1)
             hl.append((model, k))
@@ -283,10 +289,9 @@ def root_locus_figure(data=None, speed=5.0):
     for row in (1, 2):
         fig.update_xaxes(title_text="real part Re μ (1/s)", row=row, col=1)
         fig.update_yaxes(title_text="imaginary part Im μ (rad/s)", row=row, col=1)
-    fig.update_xaxes(range=[-15, 6], row=1, col=1)
-    fig.update_yaxes(range=[-70, 70], row=1, col=1)
-    fig.update_xaxes(range=[-15, 6], row=2, col=1)
-    fig.update_yaxes(range=[-12, 12], row=2, col=1)
+    for row, (model, _label) in enumerate(MODELS, start=1):
+        fig.update_xaxes(range=list(_LOCUS_RE), row=row, col=1)
+        fig.update_yaxes(range=list(_LOCUS_IM[model]), row=row, col=1)
     base = _subtitles(fig)
     top = _slider("speed v", "m/s", speeds, steps, k0, method="update")
     top.update(y=1.0, yanchor="bottom", pad={"t": 0, "b": 40})
@@ -294,14 +299,38 @@ def root_locus_figure(data=None, speed=5.0):
                       sliders=[top])
     return fig
 
-def _label_positions(roots):
+#: The real axis of the root loci (1/s), and each model's imaginary axis (rad/s).
+_LOCUS_RE = (-15.0, 6.0)
+_LOCUS_IM = {"scooter": (-70.0, 70.0), "benchmark-bicycle": (-12.0, 12.0)}
+
+
+def _inside(z, im_range, re_range=_LOCUS_RE):
+    return re_range[0] <= z.real <= re_range[1] and im_range[0] <= z.imag <= im_range[1]
+
+#: A name centred on a root this near an end of the real axis (a fraction of its length)
+#: would stick out of the plot on a phone (390 px: 0.2 of the axis is about 50 px, the width
+#: of "castering"): it is written on the inner side of the root instead; so is a name above
+#: a root this near the top of the imaginary axis (0.1 of it is over 30 px, a line is 15).
+_LABEL_EDGE = (0.2, 0.1)
+
+
+def _label_positions(roots, xrange=_LOCUS_RE, yrange=(-70.0, 70.0)):
     """Above each root, but the real roots alternately above and below from left to right,
-    so that the names of neighbours on the real axis do not run into each other."""
+    so that the names of neighbours on the real axis do not run into each other; near an
+    end of the axes ``xrange``, ``yrange`` the name stands on the inner side of its root."""
     roots = np.asarray(roots)
-    out = ["top center"] * len(roots)
+    out = ["top"] * len(roots)
     real = [j for j in np.argsort(roots.real, kind="stable") if roots[j].imag == 0]
     for rank, j in enumerate(real):
-        out[j] = "top center" if rank % 2 == 0 else "bottom center"
+        out[j] = "top" if rank % 2 == 0 else "bottom"
+    for j, z in enumerate(roots):
+        at = (z.real - xrange[0]) / (xrange[1] - xrange[0])
+        up = (z.imag - yrange[0]) / (yrange[1] - yrange[0])
+        if up > 1 - _LABEL_EDGE[1]:
+            out[j] = "bottom"
+        side = ("right" if at < _LABEL_EDGE[0] else "left" if at > 1 - _LABEL_EDGE[0]
+                else "center")
+        out[j] = f"{out[j]} {side}"
     return out
 
 def _all_names(d):
