@@ -264,8 +264,8 @@ CONTROLS = {
 @pytest.mark.parametrize("key", list(EXPLORERS))
 def test_explorer_moves_offline(browser, site, key):
     """Each control of the explorer changes the drawn figure; nothing outside the site is asked
-    for, nothing goes wrong in the console; the figure fits its column at 1280 px (light) and
-    390 px (dark, where it is restyled)."""
+    for, nothing goes wrong in the console; the figure fits its column, its labels whole and
+    apart, at 1280 px (light) and 390 px (dark, where it is restyled)."""
     page_name, div = EXPLORERS[key]
     page, problems, blocked = open_explorer(browser, site, key)
     text = page.locator(f"#{div}-box .scooter-explorer-note").inner_text()
@@ -286,10 +286,58 @@ def test_explorer_moves_offline(browser, site, key):
             {f"{w}{'-dark' if d else ''}": s for (k, w, d), s in _TIMES.items() if k == key}))
 
 
+#: JavaScript: what is wrong with the labels of the figure in ``div``, from the boxes the
+#: browser drew them in (any font): titles, axis titles, tick labels, slider and legend texts
+#: that overlap one another (tick labels of one axis excepted), a text beyond the figure's
+#: width, a name of a scatter point (a root) not wholly inside its plot.
+LABELS = """(div) => {
+  const gd = document.getElementById(div), box = (e) => e.getBoundingClientRect();
+  const kinds = {title: '.annotation-text', axis: '[class^="g-x"] text, [class^="g-y"] text',
+                 slider: '.slider-group .slider-label', legend: '.legend .legendtext',
+                 menu: '.updatemenu-header-group text', tick: '.xtick text, .ytick text'};
+  const items = [], out = [], svg = box(gd.querySelector('.main-svg'));
+  for (const [kind, sel] of Object.entries(kinds))
+    gd.querySelectorAll(sel).forEach(e => { const r = box(e);
+      if (r.width > 0 && e.textContent.trim()) items.push({kind, text: e.textContent.trim(), r}); });
+  for (const a of items)
+    if (a.r.left < svg.left - 1 || a.r.right > svg.right + 1) out.push(`${a.kind} "${a.text}" sticks out`);
+  for (let i = 0; i < items.length; i++) for (let j = i + 1; j < items.length; j++) {
+    const a = items[i], b = items[j];
+    if (a.kind === 'tick' && b.kind === 'tick') continue;
+    const w = Math.min(a.r.right, b.r.right) - Math.max(a.r.left, b.r.left);
+    const h = Math.min(a.r.bottom, b.r.bottom) - Math.max(a.r.top, b.r.top);
+    if (w > 1 && h > 1) out.push(`${a.kind} "${a.text}" overlaps ${b.kind} "${b.text}"`);
+  }
+  const plots = [...gd.querySelectorAll('.nsewdrag')].map(box);
+  gd.querySelectorAll('.scatterlayer .textpoint text').forEach(t => {
+    if (!t.textContent.trim()) return;
+    const r = box(t), x = (r.left + r.right) / 2, y = (r.top + r.bottom) / 2;
+    const p = plots.find(d => x >= d.left && x <= d.right && y >= d.top && y <= d.bottom);
+    if (!p || r.left < p.left - 1 || r.right > p.right + 1 || r.top < p.top - 1 || r.bottom > p.bottom + 1)
+      out.push(`the name "${t.textContent}" is cut by its plot's edge`);
+  });
+  return out;
+}"""
+
+
+def label_problems(page, div):
+    """What :data:`LABELS` finds, and for the root locus at every speed of its slider."""
+    found = page.evaluate(LABELS, div)
+    if div == EXPLORERS["stability"][1]:
+        n = page.evaluate(f"() => document.getElementById('{div}').layout.sliders[0].steps.length")
+        for k in range(n):  # what the slider's step does, step by step
+            page.evaluate(f"""async () => {{ const gd = document.getElementById('{div}');
+                const step = gd.layout.sliders[0].steps[{k}];
+                await Plotly[step.method](gd, ...step.args); }}""")
+            found += [f"step {k}: {p}" for p in page.evaluate(LABELS, div)]
+    return found
+
+
 def _check_view(page, key, width, dark):
-    """The figure fits its column at ``width``; in dark mode it is restyled; the screenshot
-    (``SCOOTER_SCREENSHOTS=1``). Closes the page."""
+    """The figure fits its column at ``width``, its labels are whole and apart; in dark mode
+    it is restyled; the screenshot (``SCOOTER_SCREENSHOTS=1``). Closes the page."""
     div = EXPLORERS[key][1]
+    labels = label_problems(page, div)
     # the figure fits the page's column (the page's own equations may not, at 390 px)
     overflow = page.evaluate(f"""() => {{
         const box = document.getElementById('{div}-box').parentElement.getBoundingClientRect();
@@ -305,6 +353,7 @@ def _check_view(page, key, width, dark):
             path=str(SHOTS / f"{key}-{width}{'-dark' if dark else ''}.png"))
     page.close()
     assert overflow <= 1, f"at {width} px the figure sticks out of its column by {overflow} px"
+    assert not labels, f"at {width} px: {labels}"
 
 
 def test_partial_bundles_are_the_shipped_plotly_js():
