@@ -190,11 +190,17 @@ def scenario_figure(data=None, scenario="motor"):
             if run["fell_at"] is not None:
                 k = len(run["t"]) - 1
                 for key, row in (("speed", 1), ("pitch", 2), ("roll", 3), ("front", 4)):
+                    # the run ends at the fall, the right end of the time axis: the note is
+                    # written to the left of the cross, below it in the upper half of the
+                    # panel (the axis is scaled to the run: above, it would be cut off)
+                    y = np.asarray(run[key])
+                    upper = y[k] > (np.nanmax(y) + np.nanmin(y)) / 2
                     fig.add_trace(go.Scatter(
-                        x=[run["t"][k]], y=[run[key][k]], mode="markers+text",
+                        x=[run["t"][k]], y=[y[k]], mode="markers+text",
                         marker={"symbol": "x", "size": 12, "color": "#000"},
                         text=[f"fell at {run['fell_at']:.3g} s" if row == 1 else ""],
-                        textposition="top left", name=f"fell: {run['reason']}",
+                        textposition="bottom left" if upper else "top left",
+                        name=f"fell: {run['reason']}",
                         showlegend=False, visible=s == 0 and on, hoverinfo="text+name",
                         meta={"grid": [name, float(v)], "quantity": "fall"}), row=row, col=1)
                     owner.append(s)
