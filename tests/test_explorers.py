@@ -518,7 +518,7 @@ def test_root_locus_numbers_are_a_fresh_linearisation(browser, site):
     model = RNG.choice(["scooter", "benchmark-bicycle"])
     v = RNG.choice(STABILITY_SPEEDS)
     (tr,) = _by_grid(traces, [model, v])
-    lin = linearise(model, v, progress=False)
+    lin = linearise(model, v, progress=False, use_cache=False)    # fresh, not the cache's
     drawn = np.array(tr["x"]) + 1j * np.array(tr["y"])
     assert tr["meta"]["names"] == list(lin.modes), f"{model} at {v} m/s"
     scale = np.abs(lin.eigenvalues).max()
@@ -535,7 +535,9 @@ def test_control_numbers_are_a_fresh_design_and_run(browser, site):
     k, v = RNG.choice(ex.CONTROL_GAINS), RNG.choice(ex.CONTROL_SPEEDS)
     what = f"k = {k}, v = {v}"
     (roots,) = _by_grid(traces, [k, v], quantity="roots")
-    design = ex.control_module().roll_rate_design("scooter", [v], gain=k)
+    from scooter.analysis import result_cache
+    with result_cache.disabled():                                 # fresh, not the cache's
+        design = ex.control_module().roll_rate_design("scooter", [v], gain=k)
     drawn = np.sort_complex(np.array(roots["x"]) + 1j * np.array(roots["y"]))
     fresh = np.sort_complex(design.closed_loop[0])
     np.testing.assert_allclose(drawn, fresh, rtol=RTOL, atol=1e-9 * np.abs(fresh).max(),
