@@ -125,3 +125,31 @@ def test_a_cached_player_is_a_fresh_one(result, tmp_path, monkeypatch):
     assert animation._player_key(moved, {}) != animation._player_key(short, {})
     animation.to_html(short, fps=8, dpi=41)                    # other options: another one
     assert len(list((tmp_path / "cache").glob("animation-*.json"))) == 2
+
+
+def test_the_player_key_names_a_controller_by_its_content(result):
+    """A controlled run's scenario holds a controller object: two equal ones give one key (its
+    repr, with its address, would give a new key in every process), another gain another key,
+    and an object without a description no key (the player is drawn afresh)."""
+    import dataclasses
+
+    from scooter.models.control_law import Controller
+
+    class Gain(Controller):
+        def __init__(self, k):
+            self.k = k
+
+        def describe(self):
+            return {"kind": "gain", "k": self.k}
+
+        def compiled(self):
+            return np.array([1.0, self.k])
+
+    def run_with(controller):
+        return dataclasses.replace(result, scenario=dataclasses.replace(result.scenario,
+                                                                        controller=controller))
+
+    key = animation._player_key(run_with(Gain(2.0)), {"fps": 8})
+    assert key is not None and key == animation._player_key(run_with(Gain(2.0)), {"fps": 8})
+    assert animation._player_key(run_with(Gain(3.0)), {"fps": 8}) != key
+    assert animation._player_key(run_with(object()), {"fps": 8}) is None

@@ -1,7 +1,8 @@
 """Results cached on disk by the content of what computes them (book sections 9.1, 9.8, 11.10).
 
-A linearisation (:func:`scooter.analysis.stability.linearise`) and the explorers'
-grids (:mod:`scooter.analysis.explorer_grids`) are stored in the package's cache
+A linearisation (:func:`scooter.analysis.stability.linearise`), a state space
+(:func:`scooter.analysis.control.state_space`) and the explorers' grids
+(:mod:`scooter.analysis.explorer_grids`) are stored in the package's cache
 (:mod:`scooter.toolkit.cache`: JSON text, written atomically, its checksum verified
 on every read) under a key made of
 

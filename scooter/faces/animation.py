@@ -342,10 +342,49 @@ class AnimationHTML(str):
 _PLAYER_ID = re.compile(r'<img id="_anim_img([0-9a-f]{32})">')
 
 
+class _Unkeyable(TypeError):
+    """A value whose content the player's key cannot name (its repr would be its address)."""
+
+
+def _feed(h, value):
+    """Hash the content of ``value``: arrays by their bytes, dataclasses field by field, a
+    controller by its description and compiled block, parameters by their values."""
+    import dataclasses
+    if isinstance(value, np.ndarray):
+        h.update(f"{value.dtype.str}{value.shape}".encode())
+        h.update(np.ascontiguousarray(value).tobytes())
+    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+        h.update(type(value).__qualname__.encode())
+        for f in dataclasses.fields(value):
+            h.update(f"\0{f.name}=".encode())
+            _feed(h, getattr(value, f.name))
+    elif isinstance(value, dict):
+        for k in sorted(value, key=str):
+            h.update(f"\0{k!r}:".encode())
+            _feed(h, value[k])
+    elif isinstance(value, (list, tuple)):
+        h.update(f"{type(value).__name__}{len(value)}".encode())
+        for v in value:
+            _feed(h, v)
+    elif value is None or isinstance(value, (str, int, float, complex, np.generic)):
+        h.update(repr(value).encode())
+    elif hasattr(value, "describe"):                     # a controller (models.control_law)
+        h.update(type(value).__qualname__.encode())
+        _feed(h, value.describe())
+        block = value.compiled() if hasattr(value, "compiled") else None
+        _feed(h, None if block is None else np.asarray(block))
+    elif hasattr(value, "as_dict"):                      # the scooter's Parameters
+        h.update(type(value).__qualname__.encode())
+        _feed(h, value.as_dict())
+    else:
+        raise _Unkeyable(type(value).__qualname__)
+
+
 def _player_key(result, options):
-    """The content key of a player: every array and setting of ``result`` (not its ``meta``:
-    the wall time, the step counts, which the picture does not show), the drawing options,
-    this module's source and the versions of the libraries that draw and encode the frames."""
+    """The content key of a player, or None: every array and setting of ``result`` (not its
+    ``meta``: the wall time, the step counts, which the picture does not show), the drawing
+    options, this module's source and the versions of the libraries that draw and encode the
+    frames. None when a setting has no content to name (the player is then drawn afresh)."""
     import dataclasses
     import hashlib
     import inspect
@@ -353,17 +392,14 @@ def _player_key(result, options):
     h = hashlib.sha256(inspect.getsource(inspect.getmodule(_player_key)).encode())
     for lib in ("matplotlib", "pillow", "numpy"):
         h.update(f"\0{lib}={metadata.version(lib)}".encode())
-    for f in dataclasses.fields(result):
-        if f.name == "meta":
-            continue
-        value = getattr(result, f.name)
-        h.update(f"\0{f.name}\0".encode())
-        if isinstance(value, np.ndarray):
-            h.update(f"{value.dtype.str}{value.shape}".encode())
-            h.update(np.ascontiguousarray(value).tobytes())
-        else:
-            h.update(repr(value).encode())
-    h.update(repr(sorted(options.items())).encode())
+    try:
+        for f in dataclasses.fields(result):
+            if f.name != "meta":
+                h.update(f"\0{f.name}\0".encode())
+                _feed(h, getattr(result, f.name))
+        _feed(h, options)
+    except _Unkeyable:
+        return None
     return h.hexdigest()
 
 
@@ -383,6 +419,8 @@ def to_html(result, fps=12, playback=1.0, dpi=72, default_mode="loop", progress=
         options = dict(fps=fps, playback=playback, dpi=dpi, default_mode=default_mode,
                        colors=colors, **scene_kw)
         key = _player_key(result, options)
+        if key is None:
+            return to_html(result, use_cache=False, **options)
         hit = cache.load("animation", key)
         if isinstance(hit, str) and _PLAYER_ID.search(hit):
             # a player of its own on the page: matplotlib names its elements by a fresh id
