@@ -104,7 +104,8 @@ def baumgarte_figure(data=None):
     from plotly.subplots import make_subplots
     d = data if data is not None else baumgarte_data()
     A, B = list(d["alpha"]), list(d["beta"])
-    fig = make_subplots(rows=3, cols=1, vertical_spacing=0.09, subplot_titles=(
+    # the spacing keeps each panel's time axis title clear of the next panel's title
+    fig = make_subplots(rows=3, cols=1, vertical_spacing=0.13, subplot_titles=(
         "decay: C'' + 2αC' + β²C = 0", "scooter: largest holonomic |C|",
         "scooter: largest nonholonomic |B q̇|"))
     floor = 1e-18
@@ -140,7 +141,7 @@ def baumgarte_figure(data=None):
                              "hoverinfo": ["x+y+name" if o else "skip" for o in on],
                              "showlegend": [o and (m % 3 == 0) for m, o in enumerate(on)]}, idx])
     beta_steps = [[{"visible": [k == j for k in beta_of]}, idx] for j in range(len(B))]
-    _layout(fig, 900)
+    _layout(fig, 1000)
     fig.update_xaxes(title_text="time t (s)")
     fig.update_yaxes(title_text="C / C₀ (-)", row=1, col=1)
     fig.update_yaxes(title_text="|C| (m or rad)", type="log", exponentformat="power", row=2, col=1,
@@ -148,8 +149,8 @@ def baumgarte_figure(data=None):
     fig.update_yaxes(title_text="|B q̇| (m/s)", type="log", exponentformat="power", row=3, col=1,
                      range=[-17, -2])
     fig.update_layout(sliders=[_slider("α", "1/s", A, alpha_steps, a_init, y=0.0),
-                               _slider("β", "1/s", B, beta_steps, b_init, y=-0.1)],
-                      margin={"t": 90, "b": 200})
+                               _slider("β", "1/s", B, beta_steps, b_init, y=-0.16)],
+                      legend={"y": 1.05}, margin={"t": 130, "b": 250})
     return fig
 
 # -- chapter 8 ----------------------------------------------------------------------------
@@ -189,11 +190,17 @@ def scenario_figure(data=None, scenario="motor"):
             if run["fell_at"] is not None:
                 k = len(run["t"]) - 1
                 for key, row in (("speed", 1), ("pitch", 2), ("roll", 3), ("front", 4)):
+                    # the run ends at the fall, the right end of the time axis: the note is
+                    # written to the left of the cross, below it in the upper half of the
+                    # panel (the axis is scaled to the run: above, it would be cut off)
+                    y = np.asarray(run[key])
+                    upper = y[k] > (np.nanmax(y) + np.nanmin(y)) / 2
                     fig.add_trace(go.Scatter(
-                        x=[run["t"][k]], y=[run[key][k]], mode="markers+text",
+                        x=[run["t"][k]], y=[y[k]], mode="markers+text",
                         marker={"symbol": "x", "size": 12, "color": "#000"},
                         text=[f"fell at {run['fell_at']:.3g} s" if row == 1 else ""],
-                        textposition="top left", name=f"fell: {run['reason']}",
+                        textposition="bottom left" if upper else "top left",
+                        name=f"fell: {run['reason']}",
                         showlegend=False, visible=s == 0 and on, hoverinfo="text+name",
                         meta={"grid": [name, float(v)], "quantity": "fall"}), row=row, col=1)
                     owner.append(s)
@@ -205,7 +212,9 @@ def scenario_figure(data=None, scenario="motor"):
         sd = d[name]
         steps = [[{"visible": [owner[k] == s and level[k] == i for k in everything]}, everything]
                  for i in range(len(sd["values"]))]
-        sl = _slider(sd["label"], sd["unit"], sd["values"], steps, _thesis_index(name, sd))
+        # below the time axis' title: on a phone the long value label reaches under it
+        sl = _slider(sd["label"], sd["unit"], sd["values"], steps, _thesis_index(name, sd),
+                     y=-0.045)
         sl["visible"] = s == 0
         sliders.append(sl)
     buttons = []
@@ -216,7 +225,7 @@ def scenario_figure(data=None, scenario="motor"):
         show[f"sliders[{s}].active"] = thesis
         buttons.append({"label": name, "method": "update", "args": [{"visible": vis}, show]})
     _layout(fig, 860)
-    fig.update_layout(sliders=sliders, margin={"t": 110, "b": 100},
+    fig.update_layout(sliders=sliders, margin={"t": 110, "b": 130},
                       updatemenus=[{"type": "dropdown", "buttons": buttons, "active": 0,
                                     "x": -0.12, "xanchor": "left", "y": 1.1, "yanchor": "bottom",
                                     "pad": {"r": 4, "t": 4}, "font": {"size": 13}}],
@@ -268,8 +277,11 @@ def root_locus_figure(data=None, speed=5.0):
             fig.add_trace(go.Scatter(
                 x=lam.real, y=lam.imag, mode="markers+text", visible=k == k0,
                 marker={"size": 11, "color": colours, "line": {"width": 1, "color": "#000"}},
-                text=[n if z.imag >= 0 else "" for n, z in zip(names, lam)],
-                textposition=_label_positions(lam), hovertext=texts, hoverinfo="text",
+                # a root beyond the axes is not drawn: nor is its name (the note lists it)
+                text=[n if z.imag >= 0 and _inside(z, _LOCUS_IM[model]) else ""
+                      for n, z in zip(names, lam)],
+                textposition=_label_positions(lam, _LOCUS_RE, _LOCUS_IM[model]),
+                hovertext=texts, hoverinfo="text",
                 name=f"{label} at {_fmt(v, 'm/s')}", showlegend=False,
                 meta={"grid": [model, float(v)], "names": list(names)}), row=row, col=1)
             hl.append((model, k))
@@ -283,10 +295,9 @@ def root_locus_figure(data=None, speed=5.0):
     for row in (1, 2):
         fig.update_xaxes(title_text="real part Re μ (1/s)", row=row, col=1)
         fig.update_yaxes(title_text="imaginary part Im μ (rad/s)", row=row, col=1)
-    fig.update_xaxes(range=[-15, 6], row=1, col=1)
-    fig.update_yaxes(range=[-70, 70], row=1, col=1)
-    fig.update_xaxes(range=[-15, 6], row=2, col=1)
-    fig.update_yaxes(range=[-12, 12], row=2, col=1)
+    for row, (model, _label) in enumerate(MODELS, start=1):
+        fig.update_xaxes(range=list(_LOCUS_RE), row=row, col=1)
+        fig.update_yaxes(range=list(_LOCUS_IM[model]), row=row, col=1)
     base = _subtitles(fig)
     top = _slider("speed v", "m/s", speeds, steps, k0, method="update")
     top.update(y=1.0, yanchor="bottom", pad={"t": 0, "b": 40})
@@ -294,14 +305,38 @@ def root_locus_figure(data=None, speed=5.0):
                       sliders=[top])
     return fig
 
-def _label_positions(roots):
+#: The real axis of the root loci (1/s), and each model's imaginary axis (rad/s).
+_LOCUS_RE = (-15.0, 6.0)
+_LOCUS_IM = {"scooter": (-70.0, 70.0), "benchmark-bicycle": (-12.0, 12.0)}
+
+
+def _inside(z, im_range, re_range=_LOCUS_RE):
+    return re_range[0] <= z.real <= re_range[1] and im_range[0] <= z.imag <= im_range[1]
+
+#: A name centred on a root this near an end of the real axis (a fraction of its length)
+#: would stick out of the plot on a phone (390 px: 0.2 of the axis is about 50 px, the width
+#: of "castering"): it is written on the inner side of the root instead; so is a name above
+#: a root this near the top of the imaginary axis (0.1 of it is over 30 px, a line is 15).
+_LABEL_EDGE = (0.2, 0.1)
+
+
+def _label_positions(roots, xrange=_LOCUS_RE, yrange=(-70.0, 70.0)):
     """Above each root, but the real roots alternately above and below from left to right,
-    so that the names of neighbours on the real axis do not run into each other."""
+    so that the names of neighbours on the real axis do not run into each other; near an
+    end of the axes ``xrange``, ``yrange`` the name stands on the inner side of its root."""
     roots = np.asarray(roots)
-    out = ["top center"] * len(roots)
+    out = ["top"] * len(roots)
     real = [j for j in np.argsort(roots.real, kind="stable") if roots[j].imag == 0]
     for rank, j in enumerate(real):
-        out[j] = "top center" if rank % 2 == 0 else "bottom center"
+        out[j] = "top" if rank % 2 == 0 else "bottom"
+    for j, z in enumerate(roots):
+        at = (z.real - xrange[0]) / (xrange[1] - xrange[0])
+        up = (z.imag - yrange[0]) / (yrange[1] - yrange[0])
+        if up > 1 - _LABEL_EDGE[1]:
+            out[j] = "bottom"
+        side = ("right" if at < _LABEL_EDGE[0] else "left" if at > 1 - _LABEL_EDGE[0]
+                else "center")
+        out[j] = f"{out[j]} {side}"
     return out
 
 def _all_names(d):
@@ -325,21 +360,33 @@ def _root_notes(d, k):
                       "name": f"roots-{model}"})
     return notes
 
+def _mode_points(fr):
+    """The four drawn polylines of a pose: frame, rider (none: two NaN points), wheels."""
+    rider = fr["rider"] if len(fr["rider"]) else np.full((2, 3), np.nan)
+    return [fr["frame"], rider] + list(fr["wheels"])
+
+
 def _mode_traces(fr, colour):
     import plotly.graph_objects as go
+    frame, rider, *wheels = _mode_points(fr)
     line = {"color": colour, "width": 6}
-    traces = [go.Scatter3d(x=fr["frame"][:, 0], y=fr["frame"][:, 1], z=fr["frame"][:, 2],
+    traces = [go.Scatter3d(x=frame[:, 0], y=frame[:, 1], z=frame[:, 2],
                            mode="lines+markers", line=line, marker={"size": 3, "color": colour},
                            name="frame", hoverinfo="skip")]
-    rider = fr["rider"] if len(fr["rider"]) else np.full((2, 3), np.nan)
     traces.append(go.Scatter3d(x=rider[:, 0], y=rider[:, 1], z=rider[:, 2], mode="lines+markers",
                                line={"color": "#2ca02c", "width": 8}, marker={"size": 5},
                                name="rider", hoverinfo="skip"))
-    for w, label in zip(fr["wheels"], ("rear wheel", "front wheel")):
+    for w, label in zip(wheels, ("rear wheel", "front wheel")):
         traces.append(go.Scatter3d(x=w[:, 0], y=w[:, 1], z=w[:, 2], mode="lines",
                                    line={"color": "#222", "width": 5}, name=label,
                                    hoverinfo="skip"))
     return traces
+
+
+def _typed(a):
+    """A float array as plotly's typed-array JSON (what ``Figure.to_dict`` makes of one)."""
+    return {"dtype": "f8",
+            "bdata": base64.b64encode(np.ascontiguousarray(a, dtype="<f8").tobytes()).decode()}
 
 def _mode_label(mode):
     lam = mode["eigenvalue"]
@@ -353,19 +400,20 @@ def mode_shape_figure(data=None, model="benchmark-bicycle", start=("weave", 5.0)
     """Chapter 9's mode-shape animation: a menu of speeds and modes (book section 9.8).
 
     Choosing an entry plays ``cycles`` cycles of the mode shape (plotly frames);
-    a grey copy shows the upright reference.
+    a grey copy shows the upright reference. Returns the figure as plotly's JSON dict:
+    its hundreds of frames are written as data (as ``go.Frame`` objects, validated one by
+    one, they took 3 s of the build).
     """
     import plotly.graph_objects as go
     d = data if data is not None else mode_shape_data()
     modes = d[model]
     first = next((k for k, m in enumerate(modes) if m["name"] == start[0]
                   and abs(m["speed"] - start[1]) < 1e-9), 0)
-    frames = []
-    for k, m in enumerate(modes):
-        for ph, fr in enumerate(m["frames"]):
-            # a frame carries only the coordinates: plotly keeps the traces' styles
-            frames.append(go.Frame(name=f"m{k}-p{ph}", traces=list(range(4)), data=[
-                go.Scatter3d(x=t.x, y=t.y, z=t.z) for t in _mode_traces(fr, _COLOURS[0])]))
+    # a frame carries only the coordinates: plotly keeps the traces' styles
+    frames = [{"name": f"m{k}-p{ph}", "traces": list(range(4)),
+               "data": [{"type": "scatter3d", "x": _typed(p[:, 0]), "y": _typed(p[:, 1]),
+                         "z": _typed(p[:, 2])} for p in _mode_points(fr)]}
+              for k, m in enumerate(modes) for ph, fr in enumerate(m["frames"])]
     ref_frame = modes[first]["frames"][0]
     data0 = _mode_traces(modes[first]["frames"][0], _COLOURS[0])
     allpts = np.concatenate([np.concatenate([fr["frame"]] + fr["wheels"])
@@ -378,7 +426,7 @@ def mode_shape_figure(data=None, model="benchmark-bicycle", start=("weave", 5.0)
     for tr in ref:
         tr.update(line={"color": "#cccccc", "width": 3}, name="upright (reference)",
                   showlegend=False)
-    fig = go.Figure(data=data0 + ref, frames=frames)
+    fig = go.Figure(data=data0 + ref)
     play = {"frame": {"duration": 70, "redraw": True}, "mode": "immediate",
             "transition": {"duration": 0}, "fromcurrent": False}
     buttons = [{"label": _mode_label(m), "method": "animate",
@@ -400,7 +448,7 @@ def mode_shape_figure(data=None, model="benchmark-bicycle", start=("weave", 5.0)
                "zaxis": {"title": {"text": "z (m)"}, "range": [max(lo[2] - 0.05, -0.05),
                                                                max(lo[2] - 0.05, -0.05) + 2 * half]},
                "aspectmode": "cube", "camera": {"eye": {"x": -1.3, "y": -1.5, "z": 0.7}}})
-    return fig
+    return dict(fig.to_dict(), frames=frames)
 
 # -- chapter 11 ---------------------------------------------------------------------------
 
@@ -501,7 +549,8 @@ _CONFIG = {"responsive": True, "displaylogo": False, "scrollZoom": False,
            "modeBarButtonsToRemove": ["toImage", "select2d", "lasso2d"]}
 
 def html(fig, div_id, note):
-    """The ``<div>`` of ``fig`` with a caption ``note``, drawn once the page has loaded.
+    """The ``<div>`` of ``fig`` (a plotly figure or its JSON dict) with a caption ``note``,
+    drawn once the page has loaded.
 
     The figure travels as JSON (``<script type="application/json">``, which the browser
     does not run as a script) beside an empty ``plotly-graph-div``; the book's
@@ -510,8 +559,9 @@ def html(fig, div_id, note):
     not wait for the library and the drawing).
     """
     import plotly.io as pio
-    spec = pio.to_json(_float32(fig.to_dict()), validate=False).replace("</", "<\\/")  # never ends the <script>
-    height = fig.layout.height or 450
+    fig = fig if isinstance(fig, dict) else fig.to_dict()     # a figure, or its JSON dict
+    spec = pio.to_json(_float32(fig), validate=False).replace("</", "<\\/")  # never ends the <script>
+    height = fig["layout"].get("height") or 450
     config = _json.dumps(_CONFIG)
     return Explorer(f'<div class="scooter-explorer" id="{div_id}-box">'
                     f'<p class="scooter-explorer-note">{_html.escape(note)}</p>'
