@@ -373,11 +373,17 @@ def test_ctrl_c_in_a_process_pool_sweep_does_not_wait_for_the_running_tasks():
     import time
     from scooter.analysis.sweeps import run_tasks
     timer = threading.Timer(2.0, os.kill, (os.getpid(), signal.SIGINT))   # Ctrl-C after 2 s
+    # as a terminal's Ctrl-C, even when whoever started the suite ignores SIGINT (a shell's
+    # background job does)
+    saved = signal.signal(signal.SIGINT, signal.default_int_handler)
     start = time.monotonic()
     timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        run_tasks(time.sleep, [(30.0,), (30.0,)], "processes", workers=2, progress=False)
-    timer.cancel()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_tasks(time.sleep, [(30.0,), (30.0,)], "processes", workers=2, progress=False)
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, saved)
     assert time.monotonic() - start < 10.0                  # not the 30 s of a task
 
 

@@ -84,12 +84,18 @@ def test_numbers_are_checked_by_kind_not_by_python_type():
         simulate("constant-speed", t_end=0.02, rtol=True, progress=False)
 
 
+def _sigint_default():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_prints_one_line_exits_130_and_leaves_no_file(tmp_path):
     out = tmp_path / "run.npz"
     cmd = [sys.executable, "-m", "scooter", "simulate", "motor", "--backend", "lambdify",
            "--output", str(out)]
+    # a terminal's Ctrl-C reaches a process that handles SIGINT, even when whoever started
+    # this suite ignores it (a shell's background job does): the child starts with the default
     proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, stdout=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=_sigint_default)
     deadline = time.monotonic() + 300
     line = ""
     while "[simulate motor] t =" not in line and time.monotonic() < deadline:
