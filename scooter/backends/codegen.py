@@ -36,7 +36,8 @@ import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
 __all__ = ["GENERATOR_VERSION", "PiecePrinter", "function_source", "sparsity", "pieces_source",
-           "assembly_source", "right_side_source", "augmented_pattern", "pivot_order", "sparse_solve_source"]
+           "assembly_source", "right_side_source", "augmented_pattern", "pivot_order",
+           "sparse_solve_source"]
 
 #: Bump when the generated text changes, so that cached modules are rebuilt.
 GENERATOR_VERSION = "7"
@@ -365,9 +366,8 @@ def sparse_solve_source(model, order, pattern, tau=SOLVE_TAU_RUN):
     return "\n".join(lines)
 
 
-
 def assembly_source(rowptr, cols, mhat_i, mhat_j, n, nb6):
-    """Source of ``assemble(L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f)``: the numerical assembly, written out.
+    """Source of ``assemble(L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f)``, the assembly written out.
 
     ``M = L^T Mhat L`` and ``f = L^T r`` with ``r = Qhat + Qhat_v - Mhat l qd``
     (book section 3.3), over the non-zeros of ``L`` (``rowptr, cols``: compressed
@@ -403,7 +403,6 @@ def assembly_source(rowptr, cols, mhat_i, mhat_j, n, nb6):
     return "\n".join(lines)
 
 
-
 def right_side_source(d_rows, n, mh):
     """Source of ``right_side(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b)``: ``b = [f; gamma]``.
 
@@ -413,7 +412,8 @@ def right_side_source(d_rows, n, mh):
     (which also adds the structural zeros: ``v + 0.0 * qd[j]`` is ``v``).
     """
     lines = ["def right_side(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b):",
-             '    """b = [f; gamma], gamma = -Ddot qd - Edot - 2 alpha (D qd + E) - beta^2 [C; 0]."""']
+             '    """b = [f; gamma], gamma = -Ddot qd - Edot - 2 alpha (D qd + E)'
+             ' - beta^2 [C; 0]."""']
     for i in range(n):
         lines.append(f"    b[{i}] = f[{i}]")
     for i, cols in enumerate(d_rows):
@@ -519,8 +519,7 @@ def pieces_source(model):
     order, _fill = pivot_order(pattern, _sample_matrices(model, dyn))
     solve = sparse_solve_source(model, order, pattern)
     assemble = assembly_source(rowptr, cols, mi, mj, n, nb6)
-    D = sp.Matrix.vstack(sp.Matrix(model.Cq), sp.Matrix(model.B))
-    d_rows = [[j for j in range(D.cols) if D[i, j] != 0] for i in range(D.rows)]
+    d_rows = [[int(j) for j in np.flatnonzero(row[:n])] for row in pattern[n:]]   # D's
     right = right_side_source(d_rows, n, mh)
     source = (math_imports(dyn + outs) + "\n" + consts + "\n\n\n"
               + "\n\n\n".join([dyn, outs, assemble, right, solve]) + "\n")

@@ -82,7 +82,8 @@ class _Workspace:
         # compiled workspace is a helper, with no Python wrapper of 15 arrays to compile
         self.buf = np.zeros(mod.buffer_size())
         (self.L, self.lqd, self.Mhat, self.Qhat, self.Qhat_v, self.r, self.C, self.D, self.E,
-         self.Ddot_qd, self.Edot, self.Mq, self.fq, self.A, self.x) = mod.workspace.py_func(self.buf)
+         self.Ddot_qd, self.Edot, self.Mq, self.fq, self.A,
+         self.x) = mod.workspace.py_func(self.buf)
         self.pos = np.zeros((k, 3))
         self.rot = np.zeros((k, 3, 3))
         self.pts = np.zeros((npoints, 3))

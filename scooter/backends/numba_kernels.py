@@ -122,12 +122,13 @@ def assemble_loops(L, lqd, Mhat, Qhat, Qhat_v, r, Mq, f):
             f[a] += L[k, a] * rk
 
 
-def augmented_system(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b):
-    """Fill ``A = [[M, D^T], [D, 0]]`` and ``b = [f; gamma]`` (book section 5.3).
+def augmented_matrix(D, Mq, A):
+    """Fill ``A = [[M, D^T], [D, 0]]`` (book section 5.3), for the dense solve.
 
-    ``gamma = -Ddot qd - Edot - 2 alpha (D qd + E) - beta^2 [C; 0]``. Helpers take the
-    arrays they use: at the kernels' level they are called, not inlined, and the
-    workspace's tuple of 15 arrays would be copied at every call.
+    Its right-hand side ``b = [f; gamma]`` is ``right_side``'s, which the refused sparse
+    solve left untouched. Helpers take the arrays they use: at the kernels' level they
+    are called, not inlined, and the workspace's tuple of 15 arrays would be copied at
+    every call.
     """
     for i in range(N):
         for j in range(N):
@@ -135,23 +136,16 @@ def augmented_system(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b):
         for j in range(M):
             A[i, N + j] = D[j, i]
             A[N + j, i] = D[j, i]
-        b[i] = f[i]
     for i in range(M):
         for j in range(M):
             A[N + i, N + j] = 0.0
-        v = E[i]
-        for j in range(N):
-            v += D[i, j] * qd[j]
-        g = -Ddot_qd[i] - Edot[i] - 2.0 * alpha * v
-        if i < MH:
-            g -= beta * beta * C[i]
-        b[N + i] = g
 
 
 def right_side_loops(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b):
-    """Only ``b = [f; gamma]`` of :func:`augmented_system` (the sparse solve reads ``Mq, D``):
-    the module's ``right_side`` when numba compiles the pieces (natively it is written out
-    over the non-zeros of ``D``, :func:`scooter.backends.codegen.right_side_source`)."""
+    """``b = [f; gamma]``, ``gamma = -Ddot qd - Edot - 2 alpha (D qd + E) - beta^2 [C; 0]``
+    (book section 5.3): the module's ``right_side`` when numba compiles the pieces
+    (natively it is written out over the non-zeros of ``D``,
+    :func:`scooter.backends.codegen.right_side_source`)."""
     for i in range(N):
         b[i] = f[i]
     for i in range(M):
@@ -174,7 +168,7 @@ def solve_augmented(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b, row):
     right_side(qd, alpha, beta, C, D, E, Ddot_qd, Edot, f, b)
     if sparse_solve(Mq, D, b):
         return True
-    augmented_system(qd, alpha, beta, C, D, E, Ddot_qd, Edot, Mq, f, A, b)
+    augmented_matrix(D, Mq, A)       # a refused sparse solve leaves b as it was
     return lu_solve(A, b, row)
 
 
@@ -633,7 +627,7 @@ def dopri5(mode, t_stop, t_end, y, f, lam, fstate, istate, p, spec, alpha, beta,
 #: callee's code into every caller and optimises it again there, so the call chains
 #: are short: only ``evaluate`` and ``rhs_c`` call the generated pieces, each directly.
 KERNELS = ((buffer_size, "entry"), (workspace, "helper"), (assemble_loops, "helper"),
-           (augmented_system, "helper"), (right_side_loops, "helper"), (lu_solve, "helper"),
+           (augmented_matrix, "helper"), (right_side_loops, "helper"), (lu_solve, "helper"),
            (solve_augmented, "helper"), (evaluate, "entry"), (outputs, "entry"),
            (scenario_inputs, "helper"), (controlled_inputs, "helper"), (inputs_at, "entry"),
            (rhs_c, "cfunc"), (rms_norm_scaled, "helper"), (fall_events, "helper"),

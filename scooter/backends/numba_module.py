@@ -231,7 +231,7 @@ def _pieces_by_loops(pieces) -> str:
     for node in sorted(nodes, key=lambda n: -n.lineno):
         args = ", ".join(a.arg for a in node.args.args)
         loops = [f"def {node.name}({args}):",
-                 f'    """By the loops of {BY_LOOPS[node.name]} (the pieces are compiled by numba)."""',
+                 f'    """By the loops of {BY_LOOPS[node.name]} (numba compiles the pieces)."""',
                  f"    {BY_LOOPS[node.name]}({args})"]
         lines[node.lineno - 1:node.end_lineno] = loops
     return "\n".join(lines)
@@ -242,8 +242,7 @@ def module_text(model, key, native=None, opt=None) -> str:
 
     With :func:`native_requested`, the pieces of :data:`NATIVE_PIECES` stay in the module
     as plain functions (``_text_...``, not compiled by numba) and numba compiles small
-    wrappers that call their native
-    code instead; ``NATIVE`` in the module says which.
+    wrappers that call their native code instead; ``NATIVE`` in the module says which.
     """
     pieces, _digest = pieces_source(model)
     texts, is_native = [], False
