@@ -422,10 +422,10 @@ def to_html(result, fps=12, playback=1.0, dpi=72, default_mode="loop", progress=
         if key is None:
             return to_html(result, use_cache=False, **options)
         hit = cache.load("animation", key)
-        if isinstance(hit, str) and _PLAYER_ID.search(hit):
+        found = _PLAYER_ID.search(hit) if isinstance(hit, str) else None
+        if found:
             # a player of its own on the page: matplotlib names its elements by a fresh id
-            old = _PLAYER_ID.search(hit).group(1)
-            return AnimationHTML(hit.replace(old, uuid.uuid4().hex))
+            return AnimationHTML(hit.replace(found.group(1), uuid.uuid4().hex))
         html = to_html(result, use_cache=False, **options)
         cache.store("animation", key, str(html))
         return html

@@ -72,9 +72,9 @@ def state_space(model="scooter", speed=5.0, params=None, states=None, *,
     from ..stability.steady_running import STEADY_RUNNING, _parameters
     if not (use_cache and isinstance(model, str) and model in STEADY_RUNNING):
         return _state_space(model, speed, params, states)
-    values = _parameters(model, params)[0]
-    parts = [model, repr(float(speed)), sorted((k, repr(float(v))) for k, v in values.items()),
-             list(states or LATERAL_STATES[model])]
+    from ..stability.linearisation import cache_parts
+    parts = cache_parts(model, speed, _parameters(model, params)[0]) + [
+        list(states or LATERAL_STATES[model])]
     return cached("state-space", parts, lambda: _state_space(model, speed, params, states),
                   encode=dataclasses.asdict,
                   decode=lambda d: StateSpace(**{**d, "states": tuple(d["states"])}))

@@ -71,6 +71,12 @@ def _decoded(d):
     return Linearisation(**{k: tuple(v) if k in _TUPLES else v for k, v in d.items()})
 
 
+def cache_parts(model, speed, values):
+    """What a linearisation's cached result is keyed by, besides the package's sources:
+    the model, the speed and every parameter value (shortest reprs, which name them exactly)."""
+    return [model, repr(float(speed)), sorted((k, repr(float(v))) for k, v in values.items())]
+
+
 def linearise(model="scooter", speed=5.0, params=None, *, progress=True, use_cache=True,
               _equations_cache=None):
     """Linearise ``model`` about upright straight running at ``speed`` (m/s) (book section 9.1).
@@ -93,8 +99,7 @@ def linearise(model="scooter", speed=5.0, params=None, *, progress=True, use_cac
     if not (use_cache and isinstance(model, str) and model in STEADY_RUNNING):
         return _linearise(model, speed, params, progress, _equations_cache)
     values = _equations_cache[1] if _equations_cache else _parameters(model, params)[0]
-    parts = [model, repr(float(speed)), sorted((k, repr(float(v))) for k, v in values.items())]
-    return cached("linearisation", parts,
+    return cached("linearisation", cache_parts(model, speed, values),
                   lambda: _linearise(model, speed, params, progress, _equations_cache),
                   encode=dataclasses.asdict, decode=_decoded)
 
